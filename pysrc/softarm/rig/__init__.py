@@ -1,0 +1,1 @@
+"""The rig: serial protocols, actuation, tracker, safety, emulator and the HIL experiment."""

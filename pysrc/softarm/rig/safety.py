@@ -1,0 +1,274 @@
+"""Rig faults and the one vent-first policy every rig component follows.
+
+Whatever goes wrong on the rig, the chambers are vented *before* anything
+else happens (logging, closing ports, unwinding the stack). Each fault type
+names what happened and what to check, carries the time it was detected, and
+records whether venting succeeded, so the message the operator finally reads
+says plainly whether the arm is safe.
+
+The policy is one function, :func:`vent_first`: it calls every vent action it
+is given (the pressure link's VENT, then any fallback), never lets a failing
+vent action hide the fault, and then raises the fault. Signals (SIGINT,
+SIGTERM) are turned into an :class:`Interrupted` fault by
+:class:`SignalGuard`, which only sets a flag in the handler; the rig plant
+checks it every tick, so a signal never interrupts a half-written serial frame.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from typing import Callable, Iterable, List, NoReturn, Optional, Sequence
+
+from softarm.plants.base import PlantError
+
+__all__ = [
+    "EXIT_OK", "EXIT_USAGE", "EXIT_RIG_FAULT", "EXIT_INTERRUPTED",
+    "RigFault", "StaleFrame", "MissingFrame", "OutOfVolume", "AngleLimit",
+    "NonFinite", "SerialError", "PortVanished", "HeartbeatAck", "Interrupted",
+    "FAULT_TYPES", "vent_first", "SignalGuard",
+]
+
+EXIT_OK = 0
+"""Normal end of a run (the chambers were vented on the way out)."""
+EXIT_USAGE = 2
+"""Bad command line or configuration; no port was opened."""
+EXIT_RIG_FAULT = 3
+"""A rig fault stopped the run; the chambers were vented first."""
+EXIT_INTERRUPTED = 130
+"""SIGINT or SIGTERM stopped the run; the chambers were vented first."""
+
+
+class RigFault(PlantError):
+    """A fault of the rig; the chambers are vented before it is raised.
+
+    Parameters
+    ----------
+    detail
+        What exactly was observed (values, limits, port names).
+    t
+        Run time [s] at which the fault was detected.
+
+    Attributes
+    ----------
+    kind : str
+        Stable machine-readable name (``"stale_frame"``...), used in logs.
+    check : str
+        What the operator should check.
+    exit_code : int
+        Process exit code for this fault.
+    detected_monotonic : float
+        ``time.monotonic()`` at detection (comparable across processes).
+    vented : bool or None
+        True when every vent action succeeded, False when one failed, None
+        until :func:`vent_first` has run.
+    vent_errors : list of str
+        Why vent actions failed, if any did.
+    """
+
+    kind = "rig_fault"
+    summary = "rig fault"
+    check = "the rig"
+    exit_code = EXIT_RIG_FAULT
+
+    def __init__(self, detail: str, t: float):
+        self.detail = detail
+        self.detected_monotonic = time.monotonic()
+        self.vented: Optional[bool] = None
+        self.vent_monotonic: Optional[float] = None
+        self.vent_errors: List[str] = []
+        super().__init__(f"{self.summary}: {detail}", t)
+
+    def report(self) -> str:
+        """One operator-facing message: the fault, whether vented, what to check."""
+        if self.vented:
+            safety = "all chambers were vented"
+        elif self.vented is None:
+            safety = "venting was not attempted"
+        else:
+            safety = ("VENTING FAILED (" + "; ".join(self.vent_errors)
+                      + "): vent the chambers by hand")
+        return (f"{self.kind} at t = {self.t:.3f} s: {self.summary}: {self.detail}; "
+                f"{safety}. Check {self.check}.")
+
+    def as_dict(self) -> dict:
+        """JSON-ready description for the run's metadata."""
+        return {
+            "kind": self.kind, "t": self.t, "detail": self.detail,
+            "message": self.report(), "vented": self.vented,
+            "vent_errors": list(self.vent_errors), "exit_code": self.exit_code,
+            "detected_monotonic": self.detected_monotonic,
+            "vent_monotonic": self.vent_monotonic,
+        }
+
+
+class StaleFrame(RigFault):
+    """The tracker's latest frame is older than the configured limit."""
+
+    kind = "stale_frame"
+    summary = "tracker frame stale"
+    check = ("the tracker cable and port, that the field generator is on and "
+             "tracking (TSTART), and the stale-frame limit in the config")
+
+
+class MissingFrame(RigFault):
+    """The tracker reports the sensor missing (not plugged in or not seen)."""
+
+    kind = "missing_frame"
+    summary = "tracker sensor missing"
+    check = "that the sensor is plugged in and its tool port enabled, and the sensor cable"
+
+
+class OutOfVolume(RigFault):
+    """The tracker reports the sensor (partially) out of the measurement volume."""
+
+    kind = "out_of_volume"
+    summary = "tracker sensor out of volume"
+    check = "the position of the field generator relative to the arm"
+
+
+class AngleLimit(RigFault):
+    """The measured bending angle left the configured limits."""
+
+    kind = "angle_limit"
+    summary = "bending angle outside limits"
+    check = ("the controller gains and reference, the calibration (moment gain, "
+             "plane angle) and the angle limits in the config")
+
+
+class NonFinite(RigFault):
+    """A NaN or infinity appeared in a measurement, estimate or command."""
+
+    kind = "non_finite"
+    summary = "non-finite value"
+    check = "the controller and its gains, and the tracker data"
+
+
+class SerialError(RigFault):
+    """A protocol error on a serial link: bad CRC, NAK, garbled reply."""
+
+    kind = "serial_error"
+    summary = "serial protocol error"
+    check = "the cable, the port name, the baud rate and the firmware version"
+
+
+class PortVanished(RigFault):
+    """A serial port disappeared (unplugged, device reset, port closed)."""
+
+    kind = "port_vanished"
+    summary = "serial port vanished"
+    check = "the USB cable and that the device is powered; the port name may have changed"
+
+
+class HeartbeatAck(RigFault):
+    """The pressure controller did not acknowledge a command or heartbeat in time."""
+
+    kind = "heartbeat_ack"
+    summary = "pressure controller did not acknowledge in time"
+    check = ("that the micro-controller is running the right firmware, the cable, "
+             "and the acknowledgement timeout in the config")
+
+
+class Interrupted(RigFault):
+    """The run was stopped by SIGINT (Ctrl-C) or SIGTERM."""
+
+    kind = "interrupted"
+    summary = "interrupted"
+    check = "nothing: the run was stopped on request"
+    exit_code = EXIT_INTERRUPTED
+
+
+FAULT_TYPES = (StaleFrame, MissingFrame, OutOfVolume, AngleLimit, NonFinite,
+               SerialError, PortVanished, HeartbeatAck, Interrupted)
+"""Every concrete fault type, for documentation and tests."""
+
+
+def vent_first(fault: RigFault, vent_actions: Sequence[Callable[[], None]]) -> NoReturn:
+    """Vent the chambers by every means given, then raise ``fault``.
+
+    Every action is tried even when an earlier one fails: the first is
+    normally the pressure link's VENT command; later ones are fallbacks
+    (closing the port so that the firmware watchdog vents). Failures are
+    recorded on the fault, never raised instead of it.
+
+    Parameters
+    ----------
+    fault
+        The fault to raise; its ``vented``, ``vent_monotonic`` and
+        ``vent_errors`` are filled in.
+    vent_actions
+        Callables that each try to make the chambers safe.
+
+    Raises
+    ------
+    RigFault
+        Always ``fault``.
+    """
+    errors = _run_all(vent_actions)
+    fault.vent_errors.extend(errors)
+    fault.vented = not errors and len(vent_actions) > 0
+    if not vent_actions:
+        fault.vent_errors.append("no vent action available")
+    fault.vent_monotonic = time.monotonic()
+    raise fault
+
+
+def _run_all(actions: Iterable[Callable[[], None]]) -> List[str]:
+    errors = []
+    for action in actions:
+        try:
+            action()
+        except Exception as exc:  # noqa: BLE001 -- a vent failure must not mask the fault
+            errors.append(f"{getattr(action, '__qualname__', action)}: {exc}")
+    return errors
+
+
+class SignalGuard:
+    """Turns SIGINT/SIGTERM into a flag the rig checks every tick.
+
+    The handler only records the signal; :meth:`raise_if_signalled` raises
+    :class:`Interrupted` at a safe point (between serial transactions). A
+    second signal while the first is still pending raises ``KeyboardInterrupt``
+    at once, so a hung run can always be stopped. Use as a context manager; the
+    previous handlers are restored on exit. Only the main thread can install
+    handlers; elsewhere the guard is inert (the flag can still be set with
+    :meth:`request_stop`).
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.signal_name: Optional[str] = None
+        self._previous: dict = {}
+
+    def __enter__(self) -> "SignalGuard":
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
+
+    def _handle(self, signum, frame) -> None:
+        if self.signal_name is not None:
+            raise KeyboardInterrupt(f"second {signal.Signals(signum).name}")
+        self.signal_name = signal.Signals(signum).name
+
+    def request_stop(self, reason: str = "stop requested") -> None:
+        """Set the flag as a signal would (for other threads and tests)."""
+        self.signal_name = reason
+
+    @property
+    def signalled(self) -> bool:
+        """True once a signal (or :meth:`request_stop`) arrived."""
+        return self.signal_name is not None
+
+    def raise_if_signalled(self, t: float, vent_actions: Sequence[Callable[[], None]]) -> None:
+        """Vent and raise :class:`Interrupted` if a signal arrived; else return."""
+        if self.signal_name is not None:
+            vent_first(Interrupted(f"{self.signal_name} received", t), vent_actions)

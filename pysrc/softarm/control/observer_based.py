@@ -1,0 +1,86 @@
+"""Observer-based tracking controller, eq. (11) of the paper (SPEC section 3).
+
+With ``r = (dqr - qd) + lam*(qr - q)``::
+
+    u = alpha*K*q + (C+D)*qd + G + (1-alpha)*K*zhat + M*(ddqr + lam*(dqr - qd) + Kc*r)
+
+and ``zhat`` from the composed :class:`~softarm.control.observer.IIObserver`.
+Each :meth:`ObserverBasedController.step` uses ``zhat`` at the current
+measurement, then advances the observer over the sample with the returned
+``u`` held (see the observer's module for the discrete-time scheme).
+"""
+
+from __future__ import annotations
+
+from softarm.control._checks import check_positive
+from softarm.control.base import Measurement, ReferenceSample
+from softarm.control.observer import IIObserver
+from softarm.model import PlantParameters, nominal_parameters
+
+#: Gains the paper uses in simulation and on the rig.
+PAPER_GAINS = dict(Kc=80.0, lam=12.0, Lobs=3000.0)
+
+
+class ObserverBasedController:
+    """Feedback linearisation with the I&I estimate of the hysteresis, eq. (11).
+
+    Parameters
+    ----------
+    params : PlantParameters, optional
+        The controller's (nominal) model; :func:`softarm.model.nominal_parameters`
+        when omitted.
+    dt : float
+        Sample time [s].
+    Kc : float
+        Gain on the sliding variable ``r`` [1/s] (paper: 80).
+    lam : float
+        Sliding-surface slope ``lambda`` [1/s] (paper: 12).
+    Lobs : float
+        Observer gain (paper: 3000).
+
+    Attributes
+    ----------
+    zhat : float
+        Estimate of the Bouc-Wen state [rad] used for the latest ``u``.
+    observer : IIObserver
+        The composed observer.
+    """
+
+    name = "observer"
+
+    def __init__(self, params: PlantParameters | None = None, dt: float = 1e-3,
+                 Kc: float = PAPER_GAINS["Kc"], lam: float = PAPER_GAINS["lam"],
+                 Lobs: float = PAPER_GAINS["Lobs"]):
+        self.params = nominal_parameters() if params is None else params
+        self.dt = check_positive("dt", dt)
+        self.Kc = check_positive("Kc", Kc)
+        self.lam = check_positive("lam", lam)
+        self.observer = IIObserver(self.params, Lobs=Lobs, dt=self.dt)
+        self.Lobs = self.observer.Lobs
+        self.reset()
+
+    @property
+    def gains(self) -> dict:
+        """The gains as a plain dict (for result metadata)."""
+        return dict(Kc=self.Kc, lam=self.lam, Lobs=self.Lobs)
+
+    def reset(self) -> None:
+        """Reset the observer (``zhat`` back to 0 at the next measurement)."""
+        self.observer.reset()
+        self.zhat = 0.0
+
+    def step(self, t: float, measurement: Measurement, reference: ReferenceSample) -> float:
+        """Return ``u`` [N m] for the measurement at ``t`` and advance the observer by ``dt``."""
+        q, qd = measurement
+        qr, dqr, ddqr = reference
+        observer = self.observer
+        M, K, known, dm_qd2 = observer._terms(q, qd)
+        zhat = observer._zhat
+        velocity_error = dqr - qd
+        lam = self.lam
+        r = velocity_error + lam * (qr - q)
+        u = (known + observer._bw[5] * K * zhat
+             + M * (ddqr + lam * velocity_error + self.Kc * r))
+        observer._advance(qd, dm_qd2, known, K, u)
+        self.zhat = zhat
+        return u

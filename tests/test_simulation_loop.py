@@ -152,7 +152,7 @@ def test_streaming_recorder_writes_rows_during_run(tmp_path):
     recorder = Recorder(BASE_COLUMNS, stream_path=path, flush_rows=7)
     result = run_loop(plant, ConstantController(), step_reference, 1.0, recorder=recorder)
     lines = path.read_text().splitlines()
-    assert lines[0] == ",".join(BASE_COLUMNS)
+    assert lines[0] == ",".join(("time",) + BASE_COLUMNS[1:])
     assert len(lines) - 1 == len(result.data) == 500
     np.testing.assert_array_equal(np.loadtxt(path, delimiter=",", skiprows=1)[:, 2], result.data["q"])
 

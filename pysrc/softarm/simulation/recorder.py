@@ -25,6 +25,11 @@ next step [N m], ``error`` = ``q_ref - q`` [rad].
 """
 
 
+def csv_header(columns: Sequence[str]) -> str:
+    """CSV header line: ``t`` is written as ``time`` (FMI cross-check CSV, FMPy's ``read_csv``)."""
+    return ",".join("time" if c == "t" else c for c in columns) + "\n"
+
+
 def format_row(row: Sequence[float]) -> str:
     """One CSV line; ``repr`` keeps every float exactly (17 significant digits)."""
     return ",".join([repr(float(v)) for v in row]) + "\n"
@@ -49,7 +54,8 @@ class Recorder:
 
     Notes
     -----
-    The streamed file is a live log for the rig; the final result CSV written
+    The streamed file's first column is called ``time`` (see
+    :func:`csv_header`). It is a live log for the rig; the final result CSV written
     by :func:`softarm.simulation.results.write_results` is written atomically
     from :meth:`to_array`.
     """
@@ -79,7 +85,7 @@ class Recorder:
         self._last_flush = time.monotonic()
         if self.stream_path is not None:
             self._file = open(self.stream_path, "w", encoding="utf-8", newline="")
-            self._file.write(",".join(self.columns) + "\n")
+            self._file.write(csv_header(self.columns))
             self._file.flush()
             # Streaming needs a check per row; without it append is list.append.
             self.append = self._append_streaming

@@ -1,0 +1,349 @@
+"""The plant FMU (FMI 2.0 or 3.0 co-simulation) behind the Plant protocol.
+
+:class:`FmuPlant` extracts the FMU once, checks parameter overrides against
+its modelDescription, and at each :meth:`~FmuPlant.start` instantiates it with
+FMPy's ``FMU2Slave`` / ``FMU3Slave``. The per-step path (:meth:`apply`,
+:meth:`advance`) calls the FMI functions with ctypes arrays built once, so a
+communication step costs about one FMI round trip and no list conversions.
+
+Inputs of the committed plant FMU: ``u`` (bending moment), ``tau_ext``,
+``F_tip_x``, ``F_tip_y`` (tip force, SPEC section 1); outputs ``q``, ``qd``,
+``z``.
+"""
+
+import ctypes
+import math
+import os
+import shutil
+import weakref
+from pathlib import Path
+from typing import Dict, List, Mapping, Optional, Tuple, Union
+
+from softarm.plants.base import PlantError, PlantSample
+
+INPUTS = ("u", "tau_ext", "F_tip_x", "F_tip_y")
+OUTPUTS = ("q", "qd", "z")
+_REAL_TYPES = ("Real", "Float64", "Float32")
+_INTEGER_TYPES = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")
+_TRUE = ("true", "1", "yes", "on")
+_FALSE = ("false", "0", "no", "off")
+_new_sample = tuple.__new__
+
+
+class FmuError(ValueError):
+    """The FMU file cannot be used (missing, not a zip, bad modelDescription)."""
+
+
+class PlantConfigError(ValueError):
+    """Bad plant configuration; the message lists every problem found."""
+
+    def __init__(self, problems: List[str]):
+        super().__init__("; ".join(problems))
+        self.problems = list(problems)
+
+
+def parse_bool(text: Union[str, bool, int]) -> bool:
+    """``true/false/1/0/yes/no/on/off`` (any case) or a bool/int 0/1 as bool."""
+    if isinstance(text, bool):
+        return text
+    if isinstance(text, int) and text in (0, 1):
+        return bool(text)
+    word = str(text).strip().lower()
+    if word in _TRUE:
+        return True
+    if word in _FALSE:
+        return False
+    raise ValueError(f"{text!r} is not a Boolean (use true or false)")
+
+
+class FmuPlant:
+    """One plant FMU driven in fixed communication steps.
+
+    Parameters
+    ----------
+    fmu_path : path-like
+        FMI 2.0 or 3.0 FMU with co-simulation; the version is read from its
+        modelDescription (``fmiVersion``).
+    step_size : float
+        Communication step [s], 1 ms by default.
+    parameters : mapping, optional
+        Parameter overrides ``{name: value}``; names are checked against the
+        FMU's parameters (an unknown name lists the valid ones), values are
+        converted to the variable's type (strings are accepted, as from a
+        command line).
+    tau_ext : float
+        Constant external moment [N m].
+    tip_load_g : float
+        A weight of this many grams pulling the tip laterally (in the bending
+        plane): ``F_tip_x = tip_load_g/1000 * g`` with the plant's ``g``.
+    tip_force : (float, float), optional
+        Constant tip force ``(F_tip_x, F_tip_y)`` [N]; added to the tip load.
+    instance_name : str
+        FMU instance name.
+
+    Raises
+    ------
+    FmuError
+        The file is missing or not a readable FMU with co-simulation.
+    PlantConfigError
+        Unknown parameter names, badly typed values, bad step size or loads.
+    """
+
+    extra_columns: Tuple[str, ...] = ()
+
+    def __init__(self, fmu_path: Union[str, os.PathLike], step_size: float = 1e-3,
+                 parameters: Optional[Mapping[str, object]] = None, tau_ext: float = 0.0,
+                 tip_load_g: float = 0.0, tip_force: Optional[Tuple[float, float]] = None,
+                 instance_name: str = "plant"):
+        import fmpy
+
+        self.fmu_path = Path(fmu_path)
+        if not self.fmu_path.is_file():
+            raise FmuError(f"FMU not found: {self.fmu_path}")
+        try:
+            self.model_description = fmpy.read_model_description(str(self.fmu_path), validate=False)
+        except Exception as exc:
+            raise FmuError(f"cannot read FMU {self.fmu_path}: {exc}") from None
+        md = self.model_description
+        if md.coSimulation is None:
+            raise FmuError(f"FMU {self.fmu_path} has no co-simulation interface")
+        self.fmi_version = int(str(md.fmiVersion).split(".")[0])
+        if self.fmi_version not in (2, 3):
+            raise FmuError(f"FMU {self.fmu_path} is FMI {md.fmiVersion}; FMI 2.0 or 3.0 is needed")
+        self._variables = {v.name: v for v in md.modelVariables}
+
+        problems = []
+        missing = [n for n in INPUTS + OUTPUTS if n not in self._variables]
+        if missing:
+            problems.append(f"FMU lacks the plant variables {missing}")
+        if not (isinstance(step_size, (int, float)) and math.isfinite(step_size) and step_size > 0):
+            problems.append(f"step_size must be a positive number of seconds, not {step_size!r}")
+        if not (math.isfinite(tau_ext)):
+            problems.append(f"tau_ext must be finite, not {tau_ext!r}")
+        if not (math.isfinite(tip_load_g) and tip_load_g >= 0):
+            problems.append(f"tip_load_g must be a non-negative number of grams, not {tip_load_g!r}")
+        self.overrides = self._convert_overrides(parameters or {}, problems)
+        if problems:
+            raise PlantConfigError(problems)
+
+        self.step_size = float(step_size)
+        self.parameters = {**self.start_values(), **self.overrides}
+        fx, fy = (0.0, 0.0) if tip_force is None else (float(tip_force[0]), float(tip_force[1]))
+        g = float(self.parameters.get("g", 9.81))
+        self.tip_load_g = float(tip_load_g)
+        self.inputs = {"u": 0.0, "tau_ext": float(tau_ext),
+                       "F_tip_x": fx + self.tip_load_g * 1e-3 * g, "F_tip_y": fy}
+        self.instance_name = instance_name
+        self._vr_in = [self._variables[n].valueReference for n in INPUTS]
+        self._vr_out = [self._variables[n].valueReference for n in OUTPUTS]
+
+        self.unzip_dir = fmpy.extract(str(self.fmu_path))
+        self._cleanup = weakref.finalize(self, shutil.rmtree, self.unzip_dir, True)
+        self._fmu = None
+
+    # -- configuration -------------------------------------------------
+
+    def parameter_names(self) -> List[str]:
+        """Names of the FMU's parameters (what ``parameters`` may override), sorted."""
+        return sorted(n for n, v in self._variables.items() if v.causality == "parameter")
+
+    def start_values(self) -> Dict[str, object]:
+        """The FMU's parameter start values, typed (float, int or bool)."""
+        values = {}
+        for name in self.parameter_names():
+            v = self._variables[name]
+            if v.start is not None:
+                values[name] = self._typed(v, v.start)
+        return values
+
+    def _typed(self, variable, value):
+        if variable.type in _REAL_TYPES:
+            number = float(value)
+            if not math.isfinite(number):
+                raise ValueError(f"{value!r} is not a finite number")
+            return number
+        if variable.type in _INTEGER_TYPES:
+            number = float(value)
+            if not number.is_integer():
+                raise ValueError(f"{value!r} is not an integer")
+            return int(number)
+        if variable.type == "Boolean":
+            return parse_bool(value)
+        raise ValueError(f"type {variable.type} is not supported")
+
+    def _convert_overrides(self, overrides: Mapping[str, object], problems: List[str]) -> Dict[str, object]:
+        valid = self.parameter_names()
+        converted = {}
+        for name, value in overrides.items():
+            variable = self._variables.get(name)
+            if variable is None or variable.causality != "parameter":
+                what = "unknown parameter" if variable is None else f"{variable.causality} variable, not a parameter"
+                problems.append(f"{name!r}: {what}; valid parameters: {', '.join(valid)}")
+                continue
+            if variable.variability == "constant":
+                problems.append(f"{name!r}: constant, cannot be overridden")
+                continue
+            try:
+                converted[name] = self._typed(variable, value)
+            except (TypeError, ValueError) as exc:
+                problems.append(f"{name!r} ({variable.type}): {exc}")
+        return converted
+
+    def set_input(self, name: str, value: float) -> None:
+        """Set a constant input (``tau_ext``, ``F_tip_x``, ``F_tip_y``) for the next start."""
+        if name not in INPUTS or name == "u":
+            raise PlantConfigError([f"{name!r} is not a constant input; choose from {INPUTS[1:]}"])
+        self.inputs[name] = float(value)
+
+    # -- Plant protocol ----------------------------------------------
+
+    def start(self, start_time: float = 0.0) -> PlantSample:
+        """Instantiate and initialise the FMU; return the sample at ``start_time``."""
+        from fmpy import fmi2, fmi3
+
+        self.stop()
+        md = self.model_description
+        common = dict(guid=md.guid, unzipDirectory=self.unzip_dir,
+                      modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=self.instance_name)
+        self._t0, self._k, self._t = float(start_time), 0, float(start_time)
+        try:
+            if self.fmi_version == 2:
+                fmu = fmi2.FMU2Slave(**common)
+                self._fmu = fmu
+                fmu.instantiate()
+                fmu.setupExperiment(startTime=self._t0)
+                self._set_parameters(fmu)
+                fmu.setReal(self._vr_in, [self.inputs[n] for n in INPUTS])
+                fmu.enterInitializationMode()
+                fmu.exitInitializationMode()
+            else:
+                fmu = fmi3.FMU3Slave(**common)
+                self._fmu = fmu
+                fmu.instantiate()
+                self._set_parameters(fmu)
+                fmu.setFloat64(self._vr_in, [self.inputs[n] for n in INPUTS])
+                fmu.enterInitializationMode(startTime=self._t0)
+                fmu.exitInitializationMode()
+        except Exception as exc:
+            self.stop()
+            raise PlantError(f"FMU {self.fmu_path.name} failed to initialise: {exc}", self._t0) from None
+        self._bind_fast_path(fmu)
+        return self._read()
+
+    def _set_parameters(self, fmu) -> None:
+        for name, value in self.overrides.items():
+            v = self._variables[name]
+            vr = [v.valueReference]
+            if v.type in _REAL_TYPES:
+                (fmu.setReal if self.fmi_version == 2 else fmu.setFloat64)(vr, [value])
+            elif v.type == "Boolean":
+                fmu.setBoolean(vr, [value])
+            elif self.fmi_version == 2:
+                fmu.setInteger(vr, [value])
+            else:
+                getattr(fmu, "set" + v.type)(vr, [value])
+
+    def _bind_fast_path(self, fmu) -> None:
+        # FMPy's wrappers build ctypes arrays from lists on every call; here
+        # the arrays are built once and the loaded C functions called directly.
+        functions = getattr(fmu, "_functions", {})
+        prefix = "fmi2" if self.fmi_version == 2 else "fmi3"
+        real = "Real" if self.fmi_version == 2 else "Float64"
+        vr_type = ctypes.c_uint32
+        self._comp = fmu.component
+        self._set = functions.get(f"{prefix}Set{real}") or getattr(fmu, f"{prefix}Set{real}")
+        self._get = functions.get(f"{prefix}Get{real}") or getattr(fmu, f"{prefix}Get{real}")
+        self._do_step = functions.get(f"{prefix}DoStep") or getattr(fmu, f"{prefix}DoStep")
+        self._vr_u = (vr_type * 1)(self._vr_in[0])
+        self._u = (ctypes.c_double * 1)(0.0)
+        self._vr_y = (vr_type * 3)(*self._vr_out)
+        self._y = (ctypes.c_double * 3)()
+        if self.fmi_version == 3:
+            self._flags = [ctypes.c_bool() for _ in range(3)]
+            self._last_time = ctypes.c_double()
+            self._step_args = tuple(ctypes.pointer(f) for f in self._flags) + (ctypes.pointer(self._last_time),)
+
+    def apply(self, u: float) -> None:
+        """Set the bending moment [N m] held over the next step."""
+        self._u[0] = u
+        try:
+            status = self._set(self._comp, self._vr_u, 1, self._u) if self.fmi_version == 2 \
+                else self._set(self._comp, self._vr_u, 1, self._u, 1)
+        except Exception as exc:
+            self._fail(f"setting u = {u!r} failed: {exc}")
+        if status > 1:
+            self._fail(f"setting u = {u!r} failed (FMI status {status})")
+
+    def advance(self) -> PlantSample:
+        """One ``doStep`` of ``step_size``; the sample at the new time."""
+        t = self._t
+        h = self.step_size
+        try:
+            if self.fmi_version == 2:
+                status = self._do_step(self._comp, t, h, 1)
+            else:
+                status = self._do_step(self._comp, t, h, True, *self._step_args)
+        except Exception as exc:
+            self._fail(f"doStep failed: {exc}")
+        if status > 1:
+            self._fail(f"doStep failed (FMI status {status})")
+        if self.fmi_version == 3 and self._flags[1].value:
+            self._fail("the FMU requested termination")
+        self._k += 1
+        # Time from the step count, so 20 000 steps of 1 ms end at exactly 20 s.
+        self._t = self._t0 + self._k * h
+        return self._read()
+
+    def _read(self) -> PlantSample:
+        y = self._y
+        n = 3
+        status = self._get(self._comp, self._vr_y, n, y) if self.fmi_version == 2 \
+            else self._get(self._comp, self._vr_y, n, y, n)
+        if status > 1:
+            self._fail(f"reading the outputs failed (FMI status {status})")
+        q, qd, z = y
+        if q != q or qd != qd or z != z or abs(q) == math.inf or abs(qd) == math.inf:
+            self._fail(f"non-finite output q = {q}, qd = {qd}, z = {z}")
+        return _new_sample(PlantSample, (self._t, q, qd, z))
+
+    def _fail(self, message: str):
+        t = self._t
+        self.stop()
+        raise PlantError(f"FMU {self.fmu_path.name}: {message}", t)
+
+    def extra_values(self) -> Tuple[float, ...]:
+        """No extra columns for the FMU plant."""
+        return ()
+
+    def stop(self) -> None:
+        """Terminate and free the FMU instance. Safe to call twice."""
+        fmu, self._fmu = self._fmu, None
+        if fmu is None:
+            return
+        try:
+            fmu.terminate()
+        except Exception:
+            pass  # a failed FMU may refuse terminate; freeing is what matters
+        try:
+            fmu.freeInstance()
+        except Exception:
+            pass
+
+    def close(self) -> None:
+        """Free the instance and delete the extracted FMU folder."""
+        self.stop()
+        self._cleanup()
+
+    def __enter__(self) -> "FmuPlant":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def describe(self) -> dict:
+        """JSON-ready description: FMU path, FMI version, overrides, inputs, step."""
+        return {"fmu": str(self.fmu_path), "fmi_version": self.fmi_version,
+                "step_size": self.step_size, "overrides": dict(self.overrides),
+                "parameters": dict(self.parameters), "inputs": dict(self.inputs),
+                "tip_load_g": self.tip_load_g}

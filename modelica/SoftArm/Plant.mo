@@ -1,0 +1,94 @@
+within SoftArm;
+model Plant
+  "One-segment soft manipulator with hysteretic elasticity (Dias, Chen, Franco 2026, eq. 1)"
+  parameter SoftArm.Types.Length L = 0.056 "Segment length";
+  parameter SoftArm.Types.Mass m = 0.006 "Segment mass";
+  parameter SoftArm.Types.Acceleration g = 9.81
+    "Gravitational acceleration (along the undeformed, hanging axis)";
+  parameter SoftArm.Types.RotationalDampingConstant D = 1.91e-5
+    "Viscous bending damping";
+  parameter SoftArm.Types.DimensionlessRatio alpha = 0.62
+    "Share of the non-hysteretic elastic moment, 0 < alpha < 1";
+  parameter SoftArm.Types.DimensionlessRatio A = 0.15
+    "Bouc-Wen gain of the rate term (A > 0)";
+  parameter SoftArm.Types.DimensionlessRatio beta = 0.98
+    "Bouc-Wen coefficient of the |qd|*|z|^(n-1)*z term";
+  parameter SoftArm.Types.DimensionlessRatio gamma = 0.25
+    "Bouc-Wen coefficient of the qd*|z|^n term";
+  parameter SoftArm.Types.DimensionlessRatio n = 3
+    "Bouc-Wen exponent, a real number n > 0";
+  parameter SoftArm.Types.RotationalSpringConstant k[6] = {0.91e-4, 21e-4,
+    21e-4, 18e-4, 7.3e-4, 1.2e-4}
+    "Stiffness coefficients, K(s) = k[1] + k[2]*s + ... + k[6]*s^5";
+  parameter Boolean symmetricStiffness = true
+    "= true: K evaluated at s = |q| (same stiffness both ways); false: at s = q";
+  parameter SoftArm.Types.Angle q0 = 0 "Initial tip angle";
+  parameter SoftArm.Types.AngularVelocity qd0 = 0
+    "Initial tip angular velocity";
+  parameter SoftArm.Types.Angle z0 = 0 "Initial Bouc-Wen state";
+
+  SoftArm.Interfaces.RealInput u(unit="N.m", start=0)
+    "Bending moment from the actuators";
+  SoftArm.Interfaces.RealInput tau_ext(unit="N.m", start=0)
+    "External moment about the bending axis";
+  SoftArm.Interfaces.RealInput F_tip_x(unit="N", start=0)
+    "Tip force, lateral component (in the bending plane)";
+  SoftArm.Interfaces.RealInput F_tip_y(unit="N", start=0)
+    "Tip force along the undeformed, hanging axis (base to tip, with gravity)";
+  SoftArm.Interfaces.RealOutput q(unit="rad") "Tip angle";
+  SoftArm.Interfaces.RealOutput qd(unit="rad/s") "Tip angular velocity";
+  SoftArm.Interfaces.RealOutput z(unit="rad")
+    "Bouc-Wen hysteresis state (not measurable on the rig)";
+
+  SoftArm.Components.CurvedSegment segment(final L=L, final m=m, final g=g,
+    final D=D, final q0=q0, final qd0=qd0)
+    "Inertia, Coriolis, gravity, damping; integrates q and qd";
+  SoftArm.Components.HystereticStiffness stiffness(final alpha=alpha,
+    final k=k, final symmetricStiffness=symmetricStiffness)
+    "Elastic moment";
+  SoftArm.Components.BoucWen hysteresis(final A=A, final beta=beta,
+    final gamma=gamma, final n=n, final z0=z0) "Bouc-Wen state z";
+  SoftArm.Components.TipForceJacobian tipForce(final L=L)
+    "Moment of the in-plane tip force";
+equation
+  assert(alpha > 0, "alpha must be in (0, 1)");
+  assert(alpha < 1, "alpha must be in (0, 1)");
+  assert(n > 0, "n must be > 0");
+  assert(L > 0, "L must be > 0");
+  assert(m > 0, "m must be > 0");
+  assert(D > 0, "D must be > 0");
+  assert(A > 0, "A must be > 0");
+
+  connect(u, segment.u);
+  connect(tau_ext, segment.tau_ext);
+  connect(tipForce.tau, segment.tau_tip);
+  connect(stiffness.tau_el, segment.tau_el);
+  connect(segment.q, stiffness.q);
+  connect(segment.q, tipForce.q);
+  connect(F_tip_x, tipForce.F_x);
+  connect(F_tip_y, tipForce.F_y);
+  connect(segment.qd, hysteresis.v);
+  connect(hysteresis.z, stiffness.z);
+  connect(segment.q, q);
+  connect(segment.qd, qd);
+  connect(hysteresis.z, z);
+  annotation (
+    experiment(StartTime=0, StopTime=20, Tolerance=1e-8, Interval=0.001),
+    Documentation(info="<html>
+<p>One pneumatic soft segment bending in a plane, with constant curvature and
+hysteretic elasticity (Dias, Chen, Franco, <i>Observer-Based Control of Soft
+Manipulators with Hysteretic Elasticity</i>, Appl. Sci. 2026, eq. 1). States
+q (tip angle), qd and the Bouc-Wen state z:</p>
+<pre>  dq/dt  = qd
+  dqd/dt = (u + tau_ext + Jx(q)*F_tip_x + Jy(q)*F_tip_y
+            - alpha*K(q)*q - (1-alpha)*K(q)*z - (C(q,qd) + D)*qd - G(q))/M(q)
+  dz/dt  = A*qd - beta*|qd|*|z|^(n-1)*z - gamma*qd*|z|^n</pre>
+<p>with M, C, G from <code>Components.CurvedSegment</code>, K from
+<code>Components.HystereticStiffness</code>, Jx, Jy from
+<code>Components.TipForceJacobian</code>. Inputs: u, tau_ext [N.m],
+F_tip_x, F_tip_y [N]. Outputs: q [rad], qd [rad/s], z [rad]. Parameter
+defaults are the paper's identified values (section 4). Parameter domains
+(alpha in (0, 1); n, L, m, D, A &gt; 0) are checked by asserts.</p>
+<p>This model's interface is the interface of the SoftArm FMUs.</p>
+</html>"));
+end Plant;

@@ -1,0 +1,6 @@
+within SoftArm.Types;
+type Angle = Real(final quantity="Angle", final unit="rad") "Angle [rad]"
+  annotation (Documentation(info="<html>
+<p>Angle, a Real with SI unit <code>rad</code> and quantity <code>Angle</code>
+(MSL naming, declared locally so the library needs nothing but itself).</p>
+</html>"));

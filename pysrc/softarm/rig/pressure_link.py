@@ -1,0 +1,383 @@
+"""Host adapter of the pressure link (pyserial; protocol in ``docs/pressure-protocol.md``).
+
+Life cycle: construct (checks the settings, opens nothing) -> :meth:`connect`
+(opens the port, HELLO handshake, version check) -> :meth:`start` (ARM) ->
+:meth:`set_pressures` once per control period (and :meth:`keep_alive` when no
+setpoint is due) -> :meth:`stop` (VENT) -> :meth:`close` (vents if it still
+can; safe to call twice).
+
+Any protocol error (corrupt frame, NAK, missing or out-of-order ACK, the
+device venting on its own, a vanished port) first sends VENT, then closes the
+port, then raises :class:`PressureLinkError` saying what to check.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, List, Optional, Sequence, Tuple
+
+import numpy as np
+import serial
+
+from . import pressure_protocol as wire
+from .config import P_MAX_HARDWARE, RigConfig
+from .pressure_protocol import DeviceState, ErrorCode, Frame, MessageType, VentReason
+
+_HINT_WIRE = ("check the cable, the port name, that the baud rate matches the firmware's, "
+              "and that nothing else has the port open")
+
+
+class PressureLinkError(RuntimeError):
+    """The pressure link failed; the chambers were vented (if the device could hear it)."""
+
+
+@dataclass(frozen=True)
+class DeviceInfo:
+    """What the device reported in its HELLO reply."""
+
+    protocol_version: int
+    channels: int
+    p_max: float
+    """Device's own setpoint limit [bar]."""
+    watchdog_timeout: float
+    """Device's watchdog timeout [s]."""
+
+
+@dataclass(frozen=True)
+class Ack:
+    """A device acknowledgement: its state and the setpoints it now holds [bar]."""
+
+    seq: int
+    state: DeviceState
+    pressures: Tuple[float, float, float]
+
+
+class PressureLink:
+    """Host end of the pressure link.
+
+    Parameters
+    ----------
+    port
+        pyserial URL: ``/dev/ttyACM0``, ``socket://host:port``, ``loop://``...
+    baud
+        Baud rate (ignored by pseudo-terminals and sockets).
+    p_max
+        Host-side pressure limit [bar], in (0, 2.5]; setpoints are clamped to it
+        and to the device's own limit.
+    ack_timeout
+        Longest wait for an acknowledgement [s].
+    heartbeat_period
+        :meth:`keep_alive` sends a HEARTBEAT when nothing was sent for this long [s].
+    ack_mode
+        ``"sync"``: :meth:`set_pressures` waits for its own ACK.
+        ``"pipelined"``: it checks the previous setpoint's ACK (waiting at most
+        ``ack_timeout`` for it), sends the new one and returns at once.
+    connect_timeout
+        Longest wait for the HELLO reply [s].
+    serial_for_url
+        Port factory (``serial.serial_for_url``); replaceable for tests.
+
+    Raises
+    ------
+    ValueError
+        Listing every bad setting, before any port is touched.
+    """
+
+    def __init__(self, port: str, baud: int = 115200, *, p_max: float = 2.0, ack_timeout: float = 0.005,
+                 heartbeat_period: float = 0.02, ack_mode: str = "pipelined", connect_timeout: float = 1.0,
+                 serial_for_url: Optional[Callable[..., serial.SerialBase]] = None):
+        problems = []
+        if not isinstance(port, str) or not port.strip():
+            problems.append(f"port must be a pyserial URL such as /dev/ttyACM0, not {port!r}")
+        if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
+            problems.append(f"baud must be a positive integer, not {baud!r}")
+        if not (isinstance(p_max, (int, float)) and 0 < p_max <= P_MAX_HARDWARE):
+            problems.append(f"p_max must be in (0, {P_MAX_HARDWARE}] bar, not {p_max!r}")
+        for name, value in (("ack_timeout", ack_timeout), ("heartbeat_period", heartbeat_period),
+                            ("connect_timeout", connect_timeout)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                problems.append(f"{name} must be a positive number of seconds, not {value!r}")
+        if ack_mode not in ("sync", "pipelined"):
+            problems.append(f"ack_mode must be 'sync' or 'pipelined', not {ack_mode!r}")
+        if problems:
+            raise ValueError("pressure link settings: " + "; ".join(problems))
+        self.port_url = port
+        self.baud = baud
+        self.p_max = float(p_max)
+        self.ack_timeout = float(ack_timeout)
+        self.heartbeat_period = float(heartbeat_period)
+        self.ack_mode = ack_mode
+        self.connect_timeout = float(connect_timeout)
+        self._factory = serial_for_url or serial.serial_for_url
+        self._port: Optional[serial.SerialBase] = None
+        self._decoder = wire.FrameDecoder()
+        self._frames: List[Frame] = []
+        self._seq = 0
+        self._pending: Optional[Tuple[int, Tuple[int, ...]]] = None
+        self._last_sent = -math.inf
+        self.device: Optional[DeviceInfo] = None
+        """Set by :meth:`connect`."""
+        self.armed = False
+        self.last_ack: Optional[Ack] = None
+        self.ack_waits: List[float] = []
+        """Time spent waiting for each setpoint's ACK [s] (the loop's cost of the link)."""
+
+    @classmethod
+    def from_config(cls, config: RigConfig, **kwargs) -> "PressureLink":
+        """Link for a validated rig configuration (keyword arguments override it)."""
+        settings = dict(port=config.ports.pressure_port, baud=config.ports.pressure_baud,
+                        p_max=config.limits.p_max, ack_timeout=config.limits.ack_timeout,
+                        heartbeat_period=config.limits.heartbeat_period,
+                        ack_mode=config.ports.pressure_ack_mode)
+        settings.update(kwargs)
+        return cls(**settings)
+
+    # -- life cycle ---------------------------------------------------------------
+
+    @property
+    def is_open(self) -> bool:
+        """True between a successful :meth:`connect` and :meth:`close`."""
+        return self._port is not None
+
+    def connect(self) -> DeviceInfo:
+        """Open the port and handshake; return the device's description.
+
+        Raises
+        ------
+        PressureLinkError
+            If the port cannot be opened, the device does not answer, or its
+            version, channel count or limits do not fit.
+        """
+        if self._port is not None:
+            raise PressureLinkError("connect() called twice; close() first")
+        # Reads block for at most this long, so deadlines overshoot by little.
+        poll = min(self.ack_timeout / 2.0, 0.002)
+        try:
+            self._port = self._factory(self.port_url, baudrate=self.baud, timeout=poll, write_timeout=0.5)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            self._port = None
+            raise PressureLinkError(f"cannot open pressure port {self.port_url!r}: {exc}; check the port "
+                                    "name (ls /dev/ttyACM*), that the board is plugged in and that "
+                                    "nothing else has the port open") from exc
+        try:
+            self._port.reset_input_buffer()
+        except (serial.SerialException, OSError):
+            pass  # sockets and some adapters cannot flush; the decoder resynchronises anyway
+        # A lone delimiter ends whatever partial frame the device may hold.
+        self._write(bytes((wire.DELIMITER,)))
+        seq = self._send(MessageType.HELLO, wire.PROTOCOL_VERSION)
+        reply = self._await(seq, self.connect_timeout, MessageType.HELLO_REPLY,
+                            "no HELLO reply within {timeout:g} s from {port!r}: " + _HINT_WIRE
+                            + ", and that the firmware implements the SoftArm pressure protocol")
+        version, channels, p_max_mbar, watchdog_ms = reply.fields
+        info = DeviceInfo(version, channels, p_max_mbar / 1000.0, watchdog_ms / 1000.0)
+        problems = []
+        if version != wire.PROTOCOL_VERSION:
+            problems.append(f"device speaks protocol version {version}, this host {wire.PROTOCOL_VERSION}: "
+                            "update the firmware or the host software")
+        if channels != 3:
+            problems.append(f"device reports {channels} channels, the arm has 3: check the firmware build")
+        if info.p_max <= 0:
+            problems.append(f"device reports p_max = {info.p_max:g} bar: check the firmware configuration")
+        if info.watchdog_timeout <= self.heartbeat_period:
+            problems.append(f"device watchdog {info.watchdog_timeout:g} s is not longer than the heartbeat "
+                            f"period {self.heartbeat_period:g} s: lower limits.heartbeat_period")
+        if problems:
+            self._fail("; ".join(problems))
+        self.device = info
+        self.p_max = min(self.p_max, info.p_max)
+        return info
+
+    def start(self) -> None:
+        """Arm the device (pressures start at 0 bar; the watchdog starts)."""
+        self._require_open("start")
+        seq = self._send(MessageType.ARM)
+        ack = self._await_ack(seq)
+        if ack.state != DeviceState.ARMED:
+            self._fail(f"device did not arm (state {ack.state.name})")
+        self.armed = True
+
+    def set_pressures(self, pressures: Sequence[float]) -> Tuple[float, float, float]:
+        """Command the three chamber pressures [bar]; return what was sent.
+
+        Values are clamped to [0, p_max] here again, whatever the caller did.
+
+        Raises
+        ------
+        PressureLinkError
+            On any protocol error or a non-finite pressure (after venting).
+        """
+        self._require_open("set_pressures")
+        values = [float(p) for p in pressures]
+        if len(values) != 3 or not all(math.isfinite(p) for p in values):
+            self._fail(f"refusing setpoints {values!r}: need 3 finite pressures (bug in the caller)")
+        clamped = tuple(min(max(p, 0.0), self.p_max) for p in values)
+        mbar = wire.bar_to_mbar(clamped)
+        started = time.perf_counter()
+        self._collect_pending()
+        seq = self._send(MessageType.SET_PRESSURES, *mbar)
+        if self.ack_mode == "sync":
+            self._check_set_ack(self._await_ack(seq), mbar)
+        else:
+            self._pending = (seq, mbar)
+        self.ack_waits.append(time.perf_counter() - started)
+        return wire.mbar_to_bar(mbar)
+
+    def heartbeat(self) -> None:
+        """Send a HEARTBEAT and wait for its ACK (keeps the device's watchdog fed)."""
+        self._require_open("heartbeat")
+        self._collect_pending()
+        ack = self._await_ack(self._send(MessageType.HEARTBEAT))
+        if ack.state != DeviceState.ARMED:
+            self._fail(f"device is no longer armed (state {ack.state.name})")
+
+    def keep_alive(self) -> bool:
+        """Send a heartbeat if nothing was sent for ``heartbeat_period``; True if it did."""
+        if self.armed and time.monotonic() - self._last_sent >= self.heartbeat_period:
+            self.heartbeat()
+            return True
+        return False
+
+    def vent(self) -> None:
+        """Vent all chambers (0 bar) and wait for the ACK; the device is disarmed."""
+        self._require_open("vent")
+        self._collect_pending()
+        self.armed = False
+        ack = self._await_ack(self._send(MessageType.VENT))
+        if any(ack.pressures):
+            self._fail(f"device acknowledged VENT but holds {ack.pressures} bar")
+
+    def stop(self) -> None:
+        """Vent and disarm; the port stays open (for :meth:`start` again or :meth:`close`)."""
+        if self._port is not None:
+            self.vent()
+
+    def close(self) -> None:
+        """Vent if still possible, then close the port. Safe to call twice."""
+        port, self._port = self._port, None
+        if port is None:
+            return
+        self.armed = False
+        try:
+            port.write(wire.encode(MessageType.VENT, self._next_seq()))
+        except (serial.SerialException, OSError, ValueError):
+            pass  # the port is gone; the device's watchdog vents on its own
+        try:
+            port.close()
+        except (serial.SerialException, OSError):
+            pass
+
+    def __enter__(self) -> "PressureLink":
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    def wait_stats(self) -> dict:
+        """Statistics of :attr:`ack_waits` in milliseconds (count, p50, p99, max)."""
+        if not self.ack_waits:
+            return dict(count=0, p50_ms=math.nan, p99_ms=math.nan, max_ms=math.nan)
+        waits = np.asarray(self.ack_waits) * 1e3
+        return dict(count=len(waits), p50_ms=float(np.percentile(waits, 50)),
+                    p99_ms=float(np.percentile(waits, 99)), max_ms=float(waits.max()))
+
+    # -- internals ----------------------------------------------------------------
+
+    def _require_open(self, what: str) -> None:
+        if self._port is None:
+            raise PressureLinkError(f"{what}() on a pressure link that is not connected; call connect() first")
+
+    def _next_seq(self) -> int:
+        self._seq = self._seq % 255 + 1  # 1..255; 0 is reserved for unsolicited frames
+        return self._seq
+
+    def _fail(self, message: str) -> None:
+        """Vent (best effort), close, raise."""
+        self.close()
+        raise PressureLinkError(f"pressure link {self.port_url!r}: {message}; chambers vented "
+                                "(or venting by the device's watchdog)")
+
+    def _write(self, data: bytes) -> None:
+        try:
+            self._port.write(data)
+        except (serial.SerialException, OSError) as exc:
+            self._fail(f"write failed ({exc}): the port vanished? " + _HINT_WIRE)
+
+    def _send(self, message_type: MessageType, *fields: int) -> int:
+        seq = self._next_seq()
+        self._write(wire.encode(message_type, seq, *fields))
+        self._last_sent = time.monotonic()
+        return seq
+
+    def _read_frames(self) -> None:
+        try:
+            data = self._port.read(max(1, self._port.in_waiting))
+        except (serial.SerialException, OSError) as exc:
+            self._fail(f"read failed ({exc}): the port vanished? " + _HINT_WIRE)
+        frames, outcomes = self._decoder.feed_with_errors(data)
+        bad = [e for e in outcomes if e is not None]
+        if bad:
+            self._fail(f"corrupt frame from the device ({bad[0]}): " + _HINT_WIRE)
+        self._frames.extend(frames)
+
+    def _await(self, seq: int, timeout: float, expected: MessageType, timeout_message: str) -> Frame:
+        """The reply to request ``seq``; any other frame is a protocol error."""
+        deadline = time.monotonic() + timeout
+        while True:
+            while self._frames:
+                frame = self._frames.pop(0)
+                self._check_unexpected(frame, seq)
+                if frame.type != expected:
+                    self._fail(f"expected {expected.name} for request {seq}, got {frame.type.name}: "
+                               "is another program writing to the port, or is it a loopback?")
+                return frame
+            if time.monotonic() >= deadline:
+                self._fail(timeout_message.format(timeout=timeout, port=self.port_url))
+            self._read_frames()
+
+    def _check_unexpected(self, frame: Frame, seq: int) -> None:
+        if frame.type == MessageType.STATUS and frame.seq == wire.SEQ_UNSOLICITED:
+            reason = _name(VentReason, frame.fields[1])
+            self._fail(f"device vented on its own (reason {reason}): "
+                       + ("the host stopped sending in time (loop stalled?)" if reason == "WATCHDOG"
+                          else "check the cable and baud rate"))
+        if frame.type == MessageType.NAK:
+            code = _name(ErrorCode, frame.fields[0])
+            what = "a corrupt frame" if code == "BAD_FRAME" else f"request {frame.seq}"
+            self._fail(f"device rejected {what} with {code}: " + (_HINT_WIRE if code == "BAD_FRAME"
+                                                                   else "check the firmware version"))
+        if frame.seq != seq:
+            self._fail(f"reply {frame.type.name} carries sequence number {frame.seq}, expected {seq}: "
+                       "a lost or duplicated frame; " + _HINT_WIRE)
+
+    def _await_ack(self, seq: int) -> Ack:
+        frame = self._await(seq, self.ack_timeout, MessageType.ACK,
+                            "no ACK within {timeout:g} s for request " + str(seq)
+                            + " from {port!r}: the device stalled or the link is too slow; " + _HINT_WIRE
+                            + " (and lower the USB adapter's latency timer)")
+        state, *mbar = frame.fields
+        self.last_ack = Ack(frame.seq, DeviceState(state) if state in DeviceState._value2member_map_
+                            else DeviceState.TRIPPED, wire.mbar_to_bar(mbar))
+        return self.last_ack
+
+    def _check_set_ack(self, ack: Ack, mbar: Tuple[int, ...]) -> None:
+        if ack.state != DeviceState.ARMED:
+            self._fail(f"device is not armed (state {ack.state.name})")
+        if wire.bar_to_mbar(ack.pressures) != tuple(mbar):
+            self._fail(f"device holds {ack.pressures} bar instead of {wire.mbar_to_bar(mbar)}: "
+                       "check the firmware")
+
+    def _collect_pending(self) -> None:
+        if self._pending is not None:
+            seq, mbar = self._pending
+            self._pending = None
+            self._check_set_ack(self._await_ack(seq), mbar)
+
+
+def _name(enum_type, value: int) -> str:
+    try:
+        return enum_type(value).name
+    except ValueError:
+        return f"code {value}"

@@ -25,32 +25,48 @@ def test_every_fault_is_a_plant_error_with_its_own_kind_and_advice():
     assert {f("", 0).exit_code for f in FAULT_TYPES} == {EXIT_RIG_FAULT, EXIT_INTERRUPTED}
 
 
-def test_vent_first_runs_every_action_in_order_then_raises_the_fault():
+def test_vent_first_stops_at_the_first_successful_vent_then_raises_the_fault():
     calls = []
     fault = StaleFrame("last frame 0.2 s old, limit 0.1 s", 3.0)
     with pytest.raises(StaleFrame) as raised:
-        vent_first(fault, [lambda: calls.append("vent"), lambda: calls.append("close")])
+        vent_first(fault, [lambda: calls.append("vent"), lambda: calls.append("fallback")])
     assert raised.value is fault
-    assert calls == ["vent", "close"]
-    assert fault.vented is True and fault.vent_errors == []
+    assert calls == ["vent"]
+    assert fault.vented is True and fault.vent_status == "vented" and fault.vent_errors == []
     assert fault.vent_monotonic >= fault.detected_monotonic
     assert "all chambers were vented" in fault.report()
     assert fault.report().startswith("stale_frame at t = 3.000 s")
 
 
+def broken_vent():
+    raise OSError("write failed: [Errno 5] Input/output error")
+
+
+def unacknowledged_vent():
+    raise safety.VentUnconfirmed("VENT written, no acknowledgement")
+
+
 def test_a_failing_vent_action_never_hides_the_fault_and_is_reported():
-    calls = []
-
-    def broken_vent():
-        raise OSError("write failed: [Errno 5] Input/output error")
-
     fault = safety.PortVanished("pressure port closed", 0.5)
     with pytest.raises(safety.PortVanished):
-        vent_first(fault, [broken_vent, lambda: calls.append("fallback")])
-    assert calls == ["fallback"]  # later actions still run
-    assert fault.vented is False
+        vent_first(fault, [broken_vent])
+    assert fault.vented is False and fault.vent_status == "failed"
     assert "Input/output error" in fault.vent_errors[0]
     assert "VENTING FAILED" in fault.report() and "by hand" in fault.report()
+
+
+def test_fallbacks_run_after_a_failure_and_an_unacknowledged_vent_says_so():
+    calls = []
+    fault = safety.SerialError("bad CRC", 0.5)
+    with pytest.raises(safety.SerialError):
+        vent_first(fault, [broken_vent, unacknowledged_vent, lambda: calls.append("close")])
+    assert calls == ["close"]  # a fallback after an unconfirmed vent still runs
+    assert fault.vent_status == "vented"
+    fault = safety.SerialError("bad CRC", 0.5)
+    with pytest.raises(safety.SerialError):
+        vent_first(fault, [unacknowledged_vent, broken_vent])
+    assert fault.vent_status == "unconfirmed" and not fault.vented
+    assert "sent VENT (VENT written, no acknowledgement" in fault.report()
 
 
 def test_no_vent_action_means_not_vented():

@@ -108,9 +108,11 @@ class EventLog:
         self._lock = threading.Lock()
         self._stream = stream
 
-    def add(self, kind: str, t: float, detail: str = "") -> EmulatorEvent:
-        """Record an event now."""
-        event = EmulatorEvent(kind, t, time.monotonic(), detail)
+    def add(self, kind: str, t: float, detail: str = "",
+            monotonic: Optional[float] = None) -> EmulatorEvent:
+        """Record an event (at ``monotonic``, default now)."""
+        stamp = time.monotonic() if monotonic is None else monotonic
+        event = EmulatorEvent(kind, t, stamp, detail)
         with self._lock:
             self._events.append(event)
             if self._stream is not None:

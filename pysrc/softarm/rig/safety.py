@@ -6,9 +6,10 @@ names what happened and what to check, carries the time it was detected, and
 records whether venting succeeded, so the message the operator finally reads
 says plainly whether the arm is safe.
 
-The policy is one function, :func:`vent_first`: it calls every vent action it
-is given (the pressure link's VENT, then any fallback), never lets a failing
-vent action hide the fault, and then raises the fault. Signals (SIGINT,
+The policy is one function, :func:`vent_first`: it tries the vent actions it
+is given in order (the pressure link's acknowledged VENT, then fallbacks)
+until one succeeds, never lets a failing vent action hide the fault, and then
+raises the fault. Signals (SIGINT,
 SIGTERM) are turned into an :class:`Interrupted` fault by
 :class:`SignalGuard`, which only sets a flag in the handler; the rig plant
 checks it every tick, so a signal never interrupts a half-written serial frame.
@@ -18,15 +19,15 @@ from __future__ import annotations
 
 import signal
 import time
-from typing import Callable, Iterable, List, NoReturn, Optional, Sequence
+from typing import Callable, List, NoReturn, Optional, Sequence
 
 from softarm.plants.base import PlantError
 
 __all__ = [
     "EXIT_OK", "EXIT_USAGE", "EXIT_RIG_FAULT", "EXIT_INTERRUPTED",
     "RigFault", "StaleFrame", "MissingFrame", "OutOfVolume", "AngleLimit",
-    "NonFinite", "SerialError", "PortVanished", "HeartbeatAck", "Interrupted",
-    "FAULT_TYPES", "vent_first", "SignalGuard",
+    "NonFinite", "SerialError", "PortVanished", "HeartbeatAck", "Interrupted", "RestPose",
+    "FAULT_TYPES", "VentUnconfirmed", "vent_first", "SignalGuard",
 ]
 
 EXIT_OK = 0
@@ -59,11 +60,13 @@ class RigFault(PlantError):
         Process exit code for this fault.
     detected_monotonic : float
         ``time.monotonic()`` at detection (comparable across processes).
-    vented : bool or None
-        True when every vent action succeeded, False when one failed, None
-        until :func:`vent_first` has run.
+    vent_status : str
+        ``"vented"`` (a vent was acknowledged), ``"unconfirmed"`` (VENT was
+        sent but could not be acknowledged: the device's own watchdog is the
+        back-up), ``"failed"`` or ``"not_attempted"`` (before
+        :func:`vent_first` ran).
     vent_errors : list of str
-        Why vent actions failed, if any did.
+        Why vent actions failed or are unconfirmed, if any.
     """
 
     kind = "rig_fault"
@@ -74,20 +77,27 @@ class RigFault(PlantError):
     def __init__(self, detail: str, t: float):
         self.detail = detail
         self.detected_monotonic = time.monotonic()
-        self.vented: Optional[bool] = None
+        self.vent_status = "not_attempted"
         self.vent_monotonic: Optional[float] = None
         self.vent_errors: List[str] = []
         super().__init__(f"{self.summary}: {detail}", t)
 
+    @property
+    def vented(self) -> bool:
+        """True when venting was acknowledged."""
+        return self.vent_status == "vented"
+
     def report(self) -> str:
         """One operator-facing message: the fault, whether vented, what to check."""
-        if self.vented:
+        notes = "; ".join(self.vent_errors)
+        if self.vent_status == "vented":
             safety = "all chambers were vented"
-        elif self.vented is None:
+        elif self.vent_status == "unconfirmed":
+            safety = f"all chambers were sent VENT ({notes})"
+        elif self.vent_status == "not_attempted":
             safety = "venting was not attempted"
         else:
-            safety = ("VENTING FAILED (" + "; ".join(self.vent_errors)
-                      + "): vent the chambers by hand")
+            safety = f"VENTING FAILED ({notes}): vent the chambers by hand"
         return (f"{self.kind} at t = {self.t:.3f} s: {self.summary}: {self.detail}; "
                 f"{safety}. Check {self.check}.")
 
@@ -95,7 +105,7 @@ class RigFault(PlantError):
         """JSON-ready description for the run's metadata."""
         return {
             "kind": self.kind, "t": self.t, "detail": self.detail,
-            "message": self.report(), "vented": self.vented,
+            "message": self.report(), "vented": self.vented, "vent_status": self.vent_status,
             "vent_errors": list(self.vent_errors), "exit_code": self.exit_code,
             "detected_monotonic": self.detected_monotonic,
             "vent_monotonic": self.vent_monotonic,
@@ -178,18 +188,33 @@ class Interrupted(RigFault):
     exit_code = EXIT_INTERRUPTED
 
 
+class RestPose(RigFault):
+    """The arm did not hold still while the rest pose was captured at start-up."""
+
+    kind = "rest_pose"
+    summary = "rest pose not captured"
+    check = ("that the arm hangs still and unpressurised at start-up, the tracker "
+             "noise, and calibration.rest_pose_max_spread in the config")
+
+
 FAULT_TYPES = (StaleFrame, MissingFrame, OutOfVolume, AngleLimit, NonFinite,
-               SerialError, PortVanished, HeartbeatAck, Interrupted)
+               SerialError, PortVanished, HeartbeatAck, Interrupted, RestPose)
 """Every concrete fault type, for documentation and tests."""
+
+
+class VentUnconfirmed(Exception):
+    """Raised by a vent action that sent VENT but could not get it acknowledged."""
 
 
 def vent_first(fault: RigFault, vent_actions: Sequence[Callable[[], None]]) -> NoReturn:
     """Vent the chambers by every means given, then raise ``fault``.
 
-    Every action is tried even when an earlier one fails: the first is
-    normally the pressure link's VENT command; later ones are fallbacks
-    (closing the port so that the firmware watchdog vents). Failures are
-    recorded on the fault, never raised instead of it.
+    The actions are tried in order until one succeeds (returns): the first
+    is normally the pressure link's acknowledged VENT; later ones are
+    fallbacks (writing VENT without waiting, closing the port so that the
+    firmware watchdog vents). An action raising :class:`VentUnconfirmed`
+    sent VENT without an acknowledgement; any other exception is a failure.
+    Either is recorded on the fault, never raised instead of it.
 
     Parameters
     ----------
@@ -204,23 +229,22 @@ def vent_first(fault: RigFault, vent_actions: Sequence[Callable[[], None]]) -> N
     RigFault
         Always ``fault``.
     """
-    errors = _run_all(vent_actions)
-    fault.vent_errors.extend(errors)
-    fault.vented = not errors and len(vent_actions) > 0
+    fault.vent_status = "failed"
+    for action in vent_actions:
+        try:
+            action()
+        except VentUnconfirmed as exc:
+            fault.vent_status = "unconfirmed"
+            fault.vent_errors.append(str(exc))
+        except Exception as exc:  # noqa: BLE001 -- a vent failure must not mask the fault
+            fault.vent_errors.append(f"{getattr(action, '__name__', 'vent')}: {exc}")
+        else:
+            fault.vent_status = "vented"
+            break
     if not vent_actions:
         fault.vent_errors.append("no vent action available")
     fault.vent_monotonic = time.monotonic()
     raise fault
-
-
-def _run_all(actions: Iterable[Callable[[], None]]) -> List[str]:
-    errors = []
-    for action in actions:
-        try:
-            action()
-        except Exception as exc:  # noqa: BLE001 -- a vent failure must not mask the fault
-            errors.append(f"{getattr(action, '__qualname__', action)}: {exc}")
-    return errors
 
 
 class SignalGuard:

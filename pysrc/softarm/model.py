@@ -136,13 +136,18 @@ class PlantParameters:
         FileNotFoundError
             If there is no file at ``path``.
         ValueError
-            If a parameter is missing or has no usable start value.
+            If the file is not a readable FMU, or parameters are missing or
+            have no usable start value (all of them are listed).
         """
         from fmpy import read_model_description  # only needed here, keep import cheap
 
         if not os.path.isfile(path):
             raise FileNotFoundError(f"plant FMU not found: {os.fspath(path)}")
-        starts = {v.name: v.start for v in read_model_description(os.fspath(path)).modelVariables}
+        try:
+            description = read_model_description(os.fspath(path))
+        except Exception as exc:  # fmpy raises zip, XML and schema errors of many types
+            raise ValueError(f"{os.fspath(path)}: not a readable FMU ({exc})") from exc
+        starts = {v.name: v.start for v in description.modelVariables}
         problems, values = [], {}
         for name in FMU_PARAMETER_NAMES:
             if name == "k":

@@ -128,20 +128,26 @@ def crc16(data: bytes) -> int:
 
 
 def cobs_encode(data: bytes) -> bytes:
-    """Consistent Overhead Byte Stuffing: ``data`` without any zero byte."""
+    """Consistent Overhead Byte Stuffing: ``data`` without any zero byte.
+
+    Canonical form: a block of 254 non-zero bytes that ends the data is not
+    followed by an empty block.
+    """
     out = bytearray()
     block = bytearray()
-    for byte in data:
+    for index, byte in enumerate(data):
         if byte == 0:
             out.append(len(block) + 1)
             out += block
             block.clear()
-        else:
-            block.append(byte)
-            if len(block) == 254:
-                out.append(255)
-                out += block
-                block.clear()
+            continue
+        block.append(byte)
+        if len(block) == 254:
+            out.append(255)
+            out += block
+            block.clear()
+            if index == len(data) - 1:
+                return bytes(out)
     out.append(len(block) + 1)
     out += block
     return bytes(out)

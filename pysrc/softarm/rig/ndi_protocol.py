@@ -217,11 +217,18 @@ def split_reply(buffer: bytes) -> Tuple[Optional[bytes], bytes]:
     """Split the first complete reply (text up to CR, or a whole BX frame) from ``buffer``.
 
     Returns ``(reply, rest)``, or ``(None, buffer)`` while the reply is incomplete.
+
+    Raises
+    ------
+    NdiProtocolError
+        A BX header with a bad CRC (its length cannot be trusted).
     """
     if buffer.startswith(BX_START):
         if len(buffer) < BX_HEADER_SIZE:
             return None, buffer
-        (length,) = struct.unpack_from("<H", buffer, 2)
+        length, header_crc = struct.unpack_from("<HH", buffer, 2)
+        if header_crc != crc16(buffer[:4]):
+            raise NdiProtocolError("BX reply: bad header CRC")
         total = BX_HEADER_SIZE + length + 2
         if len(buffer) < total:
             return None, buffer

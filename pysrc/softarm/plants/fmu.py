@@ -34,6 +34,10 @@ class FmuError(ValueError):
     """The FMU file cannot be used (missing, not a zip, bad modelDescription)."""
 
 
+class FmuStartError(PlantError):
+    """The FMU could not be loaded or initialised (nothing was simulated)."""
+
+
 class PlantConfigError(ValueError):
     """Bad plant configuration; the message lists every problem found."""
 
@@ -110,6 +114,10 @@ class FmuPlant:
         self.fmi_version = int(str(md.fmiVersion).split(".")[0])
         if self.fmi_version not in (2, 3):
             raise FmuError(f"FMU {self.fmu_path} is FMI {md.fmiVersion}; FMI 2.0 or 3.0 is needed")
+        if fmpy.platform_tuple not in fmpy.supported_platforms(str(self.fmu_path)) \
+                and fmpy.platform not in fmpy.supported_platforms(str(self.fmu_path)):
+            raise FmuError(f"FMU {self.fmu_path} has no binary for this platform "
+                           f"({fmpy.platform}); it has {fmpy.supported_platforms(str(self.fmu_path))}")
         self._variables = {v.name: v for v in md.modelVariables}
 
         problems = []
@@ -172,13 +180,13 @@ class FmuPlant:
         raise ValueError(f"type {variable.type} is not supported")
 
     def _convert_overrides(self, overrides: Mapping[str, object], problems: List[str]) -> Dict[str, object]:
-        valid = self.parameter_names()
-        converted = {}
+        converted, unknown = {}, False
         for name, value in overrides.items():
             variable = self._variables.get(name)
             if variable is None or variable.causality != "parameter":
                 what = "unknown parameter" if variable is None else f"{variable.causality} variable, not a parameter"
-                problems.append(f"{name!r}: {what}; valid parameters: {', '.join(valid)}")
+                problems.append(f"{name!r}: {what}")
+                unknown = True
                 continue
             if variable.variability == "constant":
                 problems.append(f"{name!r}: constant, cannot be overridden")
@@ -187,6 +195,8 @@ class FmuPlant:
                 converted[name] = self._typed(variable, value)
             except (TypeError, ValueError) as exc:
                 problems.append(f"{name!r} ({variable.type}): {exc}")
+        if unknown:
+            problems.append(f"valid parameters: {', '.join(self.parameter_names())}")
         return converted
 
     def set_input(self, name: str, value: float) -> None:
@@ -227,7 +237,8 @@ class FmuPlant:
                 fmu.exitInitializationMode()
         except Exception as exc:
             self.stop()
-            raise PlantError(f"FMU {self.fmu_path.name} failed to initialise: {exc}", self._t0) from None
+            raise FmuStartError(f"FMU {self.fmu_path.name} failed to load or initialise: {exc}",
+                                self._t0) from None
         self._bind_fast_path(fmu)
         return self._read()
 

@@ -94,8 +94,10 @@ class RunResult:
         """One line saying how the run ended."""
         if self.completed:
             return f"completed {self.steps} steps in {self.wall_time_s:.3f} s"
-        where = f" at t = {self.fault_time:.6g} s" if self.fault_time is not None else ""
         text = str(self.fault) if self.fault is not None and str(self.fault) else type(self.fault).__name__
+        where = ""
+        if self.fault_time is not None and not text.startswith("t = "):
+            where = f" at t = {self.fault_time:.6g} s"
         return f"{self.stop_reason}{where}: {text}"
 
 

@@ -16,8 +16,8 @@ protected
 equation
   // The closed forms are 0/0 at q = 0 and Jy's numerator cancels (relative
   // error about 3*eps/q^2); below |q| = 0.1 the series, truncated after the
-  // terms shown, are exact to below 1e-15 relative, so the switch is
-  // continuous to rounding. 1 - cos(q) is written 2*sin(q/2)^2 (no cancellation).
+  // terms shown, are exact to 1e-14 relative and the closed forms to 3e-14
+  // above it, so the switch is continuous to rounding. 1 - cos(q) is written 2*sin(q/2)^2 (no cancellation).
   // The series is the else-branch: a tool that evaluates the expression
   // before its relations are initialised (rumoca does) then gets a finite value.
   Jx = if abs(q) >= qSeries then L*(q*sin(q) - 2*sin(q/2)^2)/q^2

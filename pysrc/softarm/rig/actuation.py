@@ -11,7 +11,8 @@ Because the ``d_i`` sum to zero, adding the same effective pressure to all
 chambers adds no moment; the allocation uses that freedom to make the
 smallest effective pressure zero (the least air that produces the moment).
 A moment larger than the chambers can give within ``p_max`` is scaled down
-as a whole: the direction is kept, the magnitude clipped.
+as a whole: the direction is kept, the magnitude clipped to
+:meth:`ChamberGeometry.max_moment` of that direction.
 """
 
 from __future__ import annotations
@@ -79,9 +80,13 @@ class ChamberGeometry:
         return cls(cal.moment_gain, config.limits.p_max, cal.offsets, cal.plane_angle_deg,
                    cal.chamber_angles_deg)
 
-    def max_moment(self) -> float:
-        """Largest |u| [N m] the chambers give in the bending plane within p_max."""
-        effective = self._shape(1.0)
+    def max_moment(self, sign: float = 1.0) -> float:
+        """Largest |u| [N m] the chambers give within p_max, bending towards ``sign``.
+
+        The two directions of the plane use different chambers, so with
+        unequal offsets (or a plane between chambers) they differ.
+        """
+        effective = self._shape(1.0 if sign >= 0 else -1.0)
         headroom = self.p_max - self.offsets
         return float(np.min(headroom[effective > 0] / effective[effective > 0]))
 
@@ -94,7 +99,7 @@ class ChamberGeometry:
         """Chamber pressures [bar] for the in-plane moment ``u`` [N m].
 
         The result is always inside [0, p_max]; a moment beyond
-        :meth:`max_moment` is reduced to it, keeping its sign.
+        :meth:`max_moment` (of its sign) is reduced to it, keeping its sign.
 
         Raises
         ------

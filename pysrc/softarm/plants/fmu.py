@@ -240,7 +240,7 @@ class FmuPlant:
             raise FmuStartError(f"FMU {self.fmu_path.name} failed to load or initialise: {exc}",
                                 self._t0) from None
         self._bind_fast_path(fmu)
-        return self._read()
+        return self._first
 
     def _set_parameters(self, fmu) -> None:
         for name, value in self.overrides.items():
@@ -257,66 +257,82 @@ class FmuPlant:
 
     def _bind_fast_path(self, fmu) -> None:
         # FMPy's wrappers build ctypes arrays from lists on every call; here
-        # the arrays are built once and the loaded C functions called directly.
+        # the arrays are built once, the loaded C functions are called
+        # directly, and apply/advance are closures over local names (no
+        # attribute lookups per step). They replace the methods on the
+        # instance until stop().
         functions = getattr(fmu, "_functions", {})
-        prefix = "fmi2" if self.fmi_version == 2 else "fmi3"
-        real = "Real" if self.fmi_version == 2 else "Float64"
-        vr_type = ctypes.c_uint32
-        self._comp = fmu.component
-        self._set = functions.get(f"{prefix}Set{real}") or getattr(fmu, f"{prefix}Set{real}")
-        self._get = functions.get(f"{prefix}Get{real}") or getattr(fmu, f"{prefix}Get{real}")
-        self._do_step = functions.get(f"{prefix}DoStep") or getattr(fmu, f"{prefix}DoStep")
-        self._vr_u = (vr_type * 1)(self._vr_in[0])
-        self._u = (ctypes.c_double * 1)(0.0)
-        self._vr_y = (vr_type * 3)(*self._vr_out)
-        self._y = (ctypes.c_double * 3)()
-        if self.fmi_version == 3:
-            self._flags = [ctypes.c_bool() for _ in range(3)]
-            self._last_time = ctypes.c_double()
-            self._step_args = tuple(ctypes.pointer(f) for f in self._flags) + (ctypes.pointer(self._last_time),)
+        v2 = self.fmi_version == 2
+        prefix, real = ("fmi2", "Real") if v2 else ("fmi3", "Float64")
+        set_real = functions.get(f"{prefix}Set{real}") or getattr(fmu, f"{prefix}Set{real}")
+        get_real = functions.get(f"{prefix}Get{real}") or getattr(fmu, f"{prefix}Get{real}")
+        do_step = functions.get(f"{prefix}DoStep") or getattr(fmu, f"{prefix}DoStep")
+        comp = fmu.component
+        vr_u = (ctypes.c_uint32 * 1)(self._vr_in[0])
+        u_value = (ctypes.c_double * 1)(0.0)
+        vr_y = (ctypes.c_uint32 * 3)(*self._vr_out)
+        y = (ctypes.c_double * 3)()
+        flags = [ctypes.c_bool() for _ in range(3)]
+        step_args = (True,) + tuple(ctypes.pointer(f) for f in flags) + (ctypes.pointer(ctypes.c_double()),)
+        terminate_flag = flags[1]
+        t0, h = self._t0, self.step_size
+        inf = math.inf
+        fail = self._fail
+        new_sample = _new_sample
+        sample_type = PlantSample
+        k = 0
+
+        def apply(u: float) -> None:
+            u_value[0] = u
+            try:
+                status = set_real(comp, vr_u, 1, u_value) if v2 else set_real(comp, vr_u, 1, u_value, 1)
+            except Exception as exc:
+                fail(f"setting u = {u!r} failed: {exc}")
+            if status > 1:
+                fail(f"setting u = {u!r} failed (FMI status {status})")
+
+        def advance() -> PlantSample:
+            nonlocal k
+            try:
+                if v2:
+                    status = do_step(comp, t0 + k * h, h, 1)
+                else:
+                    status = do_step(comp, t0 + k * h, h, *step_args)
+                    if terminate_flag.value:
+                        fail("the FMU requested termination")
+            except Exception as exc:
+                fail(f"doStep failed: {exc}")
+            if status > 1:
+                fail(f"doStep from t = {t0 + k * h:.6g} s failed (FMI status {status})")
+            k += 1
+            # Time from the step count, so 20 000 steps of 1 ms end at exactly 20 s.
+            t = self._t = t0 + k * h
+            status = get_real(comp, vr_y, 3, y) if v2 else get_real(comp, vr_y, 3, y, 3)
+            if status > 1:
+                fail(f"reading the outputs failed (FMI status {status})")
+            q, qd, z = y
+            if not (-inf < q < inf and -inf < qd < inf) or z != z:
+                fail(f"non-finite output q = {q}, qd = {qd}, z = {z}")
+            return new_sample(sample_type, (t, q, qd, z))
+
+        self.apply, self.advance = apply, advance
+        status = get_real(comp, vr_y, 3, y) if v2 else get_real(comp, vr_y, 3, y, 3)
+        if status > 1:
+            fail(f"reading the initial outputs failed (FMI status {status})")
+        self._first = new_sample(sample_type, (t0, y[0], y[1], y[2]))
 
     def apply(self, u: float) -> None:
         """Set the bending moment [N m] held over the next step."""
-        self._u[0] = u
-        try:
-            status = self._set(self._comp, self._vr_u, 1, self._u) if self.fmi_version == 2 \
-                else self._set(self._comp, self._vr_u, 1, self._u, 1)
-        except Exception as exc:
-            self._fail(f"setting u = {u!r} failed: {exc}")
-        if status > 1:
-            self._fail(f"setting u = {u!r} failed (FMI status {status})")
+        raise PlantError("FmuPlant.apply before start()", getattr(self, "_t", 0.0))
 
     def advance(self) -> PlantSample:
-        """One ``doStep`` of ``step_size``; the sample at the new time."""
-        t = self._t
-        h = self.step_size
-        try:
-            if self.fmi_version == 2:
-                status = self._do_step(self._comp, t, h, 1)
-            else:
-                status = self._do_step(self._comp, t, h, True, *self._step_args)
-        except Exception as exc:
-            self._fail(f"doStep failed: {exc}")
-        if status > 1:
-            self._fail(f"doStep failed (FMI status {status})")
-        if self.fmi_version == 3 and self._flags[1].value:
-            self._fail("the FMU requested termination")
-        self._k += 1
-        # Time from the step count, so 20 000 steps of 1 ms end at exactly 20 s.
-        self._t = self._t0 + self._k * h
-        return self._read()
+        """One ``doStep`` of ``step_size``; the sample at the new time.
 
-    def _read(self) -> PlantSample:
-        y = self._y
-        n = 3
-        status = self._get(self._comp, self._vr_y, n, y) if self.fmi_version == 2 \
-            else self._get(self._comp, self._vr_y, n, y, n)
-        if status > 1:
-            self._fail(f"reading the outputs failed (FMI status {status})")
-        q, qd, z = y
-        if q != q or qd != qd or z != z or abs(q) == math.inf or abs(qd) == math.inf:
-            self._fail(f"non-finite output q = {q}, qd = {qd}, z = {z}")
-        return _new_sample(PlantSample, (self._t, q, qd, z))
+        Raises :class:`PlantError` (naming the time) on an FMI error status,
+        a termination request, or a non-finite output; the instance is then
+        already freed.
+        """
+        raise PlantError("FmuPlant.advance before start()", getattr(self, "_t", 0.0))
 
     def _fail(self, message: str):
         t = self._t
@@ -330,6 +346,9 @@ class FmuPlant:
     def stop(self) -> None:
         """Terminate and free the FMU instance. Safe to call twice."""
         fmu, self._fmu = self._fmu, None
+        # Back to the class's apply/advance, which refuse to run unstarted.
+        self.__dict__.pop("apply", None)
+        self.__dict__.pop("advance", None)
         if fmu is None:
             return
         try:

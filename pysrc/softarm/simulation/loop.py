@@ -192,6 +192,7 @@ def run_loop(plant: Plant, controller: Controller, reference: ReferenceLike, dur
         apply = plant.apply
         advance = plant.advance
         extra_values = plant.extra_values
+        new_measurement = tuple.__new__  # a NamedTuple's own __new__ costs a Python call
         nan = math.nan
         u = nan
         zhat = nan
@@ -199,7 +200,7 @@ def run_loop(plant: Plant, controller: Controller, reference: ReferenceLike, dur
             t, q, qd, z = sample
             ref = ref_at(t)
             if k % hold == 0:
-                u = step(t, Measurement(q, qd), ref)
+                u = step(t, new_measurement(Measurement, (q, qd)), ref)
                 if has_zhat:
                     zhat = controller.zhat
                 if not (-math.inf < u < math.inf):

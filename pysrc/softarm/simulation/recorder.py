@@ -89,6 +89,8 @@ class Recorder:
             self._file.flush()
             # Streaming needs a check per row; without it append is list.append.
             self.append = self._append_streaming
+        else:
+            self.append = self.rows.append
 
     def __len__(self) -> int:
         return len(self.rows)

@@ -200,6 +200,9 @@ class _Checker:
             return None
         below = value <= lo if lo_open else value < lo
         above = value >= hi if hi_open else value > hi
+        if (below or above) and math.isinf(hi):
+            self.add(loc, f"must be {'>' if lo_open else '>='} {_fmt(lo)}{_unit(unit)}, not {_fmt(value)}")
+            return None
         if below or above:
             left = "(" if lo_open else "["
             right = ")" if hi_open else "]"

@@ -128,8 +128,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"hil_experiment: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
-    from softarm.rig.experiment import run_experiment
-
     outcome = run_experiment(config, controller, reference, duration=args.duration,
                              out_dir=Path(args.out), emulator=args.emulator,
                              emulator_args=args.emulator_arg, plots=not args.no_plots,
@@ -170,3 +168,188 @@ def build_reference(name: str):
     from softarm.references import make_reference
 
     return make_reference(name)
+
+
+# -- the experiment ---------------------------------------------------
+@dataclasses.dataclass
+class HilOutcome:
+    """What one HIL run produced.
+
+    Attributes
+    ----------
+    result : softarm.simulation.loop.RunResult
+        The loop's result (data, metrics, stop reason, fault).
+    pacing : dict
+        :class:`softarm.rig.pacing.PacingStats` of the run, as a dict.
+    metadata : dict
+        What was written to ``metadata.json``.
+    files : dict
+        Files written, by kind.
+    exit_code : int
+        0, 3 (rig fault) or 130 (interrupted); 1 for an unexpected error.
+    """
+
+    result: object
+    pacing: dict
+    metadata: dict
+    files: dict
+    exit_code: int
+
+    @property
+    def fault_message(self) -> str:
+        """Operator message for a run that did not complete ('' if it did)."""
+        fault = self.result.fault
+        if fault is None:
+            return ""
+        if hasattr(fault, "report"):
+            return fault.report()
+        vented = ("the chambers were vented" if self.result.stop_error is None else
+                  f"VENTING FAILED ({self.result.stop_error}): vent the chambers by hand")
+        return f"{self.result.message}; {vented}"
+
+    def summary(self) -> dict:
+        """The one JSON object ``--json`` prints."""
+        metrics = self.result.metrics
+        fault = self.result.fault
+        return {
+            "rmse": metrics.rmse, "iae": metrics.iae, "max_abs_error": metrics.max_abs_error,
+            "settling_time": metrics.settling_time,
+            "steps": self.result.steps, "wall_time_s": self.result.wall_time_s,
+            "period_jitter_p50_ms": self.pacing.get("period_error_p50_ms"),
+            "period_jitter_p99_ms": self.pacing.get("period_error_p99_ms"),
+            "period_jitter_max_ms": self.pacing.get("period_error_max_ms"),
+            "missed_deadlines": self.pacing.get("missed_deadlines"),
+            "compute_mean_ms": self.pacing.get("compute_mean_ms"),
+            "compute_fraction": self.pacing.get("compute_fraction"),
+            "stop_reason": self.result.stop_reason,
+            "fault": getattr(fault, "kind", None if fault is None else type(fault).__name__),
+            "fault_time": self.result.fault_time,
+            "message": self.fault_message or self.result.message,
+            "exit_code": self.exit_code,
+            "out_dir": self.metadata.get("out_dir"),
+        }
+
+    def text_report(self) -> str:
+        """A few human-readable lines."""
+        m = self.result.metrics
+        p = self.pacing
+        lines = [f"{self.result.message}",
+                 f"RMSE {m.rmse:.4g} rad, IAE {m.iae:.4g} rad s, max |error| {m.max_abs_error:.4g} rad",
+                 f"period error p99 {p.get('period_error_p99_ms', math.nan):.3f} ms, "
+                 f"missed deadlines {p.get('missed_deadlines')}, "
+                 f"compute {100 * p.get('compute_fraction', math.nan):.1f} % of the period"]
+        if self.metadata.get("out_dir"):
+            lines.append(f"results in {self.metadata['out_dir']}")
+        return "\n".join(lines)
+
+
+def exit_code_of(result) -> int:
+    """Process exit code for a run result (see the module docstring)."""
+    from softarm.simulation import loop
+
+    if result.stop_reason == loop.COMPLETED:
+        return EXIT_OK
+    code = getattr(result.fault, "exit_code", None)
+    if code is not None:
+        return code
+    if result.stop_reason == loop.INTERRUPTED:
+        return EXIT_INTERRUPTED
+    if result.stop_reason == loop.CONTROLLER_ERROR:
+        return EXIT_RIG_FAULT
+    return 1
+
+
+def emulated_config(config, ports, noise_rad: float):
+    """``config`` with the emulator's ports and a rest-pose spread limit that fits its noise.
+
+    The rest pose is captured from frames whose orientation noise is
+    ``noise_rad`` per axis; their largest deviation from the mean is about
+    4-5 times that over 40 frames, so the limit is raised to ``6 * noise_rad``
+    when it is below (the emulated arm does hang still).
+    """
+    cal = config.calibration
+    spread = max(cal.rest_pose_max_spread, min(0.5, 6.0 * noise_rad))
+    return dataclasses.replace(
+        config,
+        ports=dataclasses.replace(config.ports, pressure_port=ports.pressure_port,
+                                  tracker_port=ports.tracker_port),
+        calibration=dataclasses.replace(cal, rest_pose_max_spread=spread))
+
+
+def run_experiment(config, controller, reference, *, duration: float, out_dir: Path,
+                   emulator: bool = False, emulator_args: Sequence[str] = (), plots: bool = True,
+                   reference_name: str = "", config_path: Optional[str] = None) -> HilOutcome:
+    """Run one HIL experiment and write its result folder.
+
+    Parameters
+    ----------
+    config : softarm.rig.config.RigConfig
+        Validated configuration (with the command-line overrides applied).
+    controller, reference
+        The same objects co-simulation uses; ``controller.dt`` must equal the
+        control period.
+    duration : float
+        Run length [s].
+    out_dir : Path
+        Result folder: ``live.csv`` streamed during the run (flushed at least
+        every 0.1 s; removed once ``timeseries.csv`` is written), then
+        ``timeseries.csv``, ``metadata.json``, ``plots/``, and with the
+        emulator its event log ``emulator_events.jsonl``.
+    emulator : bool
+        Start the rig emulator as a subprocess and use its ports.
+    emulator_args : sequence of str
+        Extra command-line arguments for the emulator (noise, faults).
+    plots : bool
+        Write the plots.
+
+    Returns
+    -------
+    HilOutcome
+    """
+    from softarm.rig.emulator_process import EmulatorProcess
+    from softarm.rig.plant import RigPlant
+    from softarm.rig.safety import SignalGuard
+    from softarm.simulation.loop import run_loop
+    from softarm.simulation.recorder import BASE_COLUMNS
+    from softarm.simulation.results import run_metadata, write_results
+    from softarm.rig.hil_recorder import LiveRecorder
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    live = out_dir / "live.csv"
+    extra = {"out_dir": str(out_dir), "rig_config": config.to_dict(), "reference_name": reference_name,
+             "mode": "emulator" if emulator else "rig"}
+    with SignalGuard() as guard:
+        process = None
+        try:
+            if emulator:
+                events = out_dir / "emulator_events.jsonl"
+                events.unlink(missing_ok=True)
+                args = list(emulator_args) + ["--events", str(events)]
+                if config_path:
+                    args += ["--config", str(config_path)]
+                process = EmulatorProcess(args)
+                ports = process.start()
+                config = emulated_config(config, ports, process.noise_rad(config))
+                extra.update(emulator={"ports": ports.as_dict(), "args": args,
+                                       "events": events.name},
+                             rig_config=config.to_dict())
+            plant = RigPlant(config, guard=guard)
+            recorder = LiveRecorder(BASE_COLUMNS + plant.extra_columns, stream_path=live)
+            result = run_loop(plant, controller, reference, duration, recorder=recorder)
+        finally:
+            if process is not None:
+                process.stop()
+    pacing = plant.pacing_stats().as_dict() if plant.pacer.started else {}
+    extra.update(pacing=pacing, rest_pose=plant.rest_pose,
+                 pressure_ack_waits=plant.link.wait_stats(),
+                 exit_code=exit_code_of(result))
+    meta = run_metadata(result, plant=None, controller=controller, reference=reference,
+                        duration=duration, extra=extra)
+    meta["plant"] = {"class": "softarm.rig.plant.RigPlant", "step_size": plant.step_size,
+                     "extra_columns": list(plant.extra_columns)}
+    title = f"HIL ({extra['mode']}): {getattr(controller, 'name', type(controller).__name__)} " \
+            f"controller, {reference_name} reference, RMSE {result.metrics.rmse:.4g} rad"
+    files = write_results(out_dir, result, meta, plots=plots, title=title)
+    live.unlink(missing_ok=True)
+    return HilOutcome(result, pacing, meta, {k: str(v) for k, v in files.items()}, exit_code_of(result))

@@ -12,17 +12,31 @@ so that, with an exact model, ``e = z - zhat`` obeys
 
 Discrete time
 -------------
-The observer is sampled every ``dt`` with the input held over the sample
-(zero-order hold), and ``x3hat`` is advanced by forward Euler from the
-measurement at the start of the sample. Why Euler is enough: ``eta`` is
-recomputed exactly from every new measurement, so only the *integral* of the
-right-hand side is approximated; ``u`` is constant over the sample, so its
-term is integrated exactly; and the left-endpoint rule's error on the smooth
-remainder telescopes over the run to ``dt/2`` times the change of that
-remainder, which for the identified model is of order 1e-7 rad at 1 kHz (the
-error dynamics themselves are slow, ``Lobs*(1-alpha)^2*K*dt`` ~ 1e-3, so
-stability is not the constraint). ``|z|^(n-1)*z`` is written as
-``copysign(|z|^n, z)``, finite for every real ``n > 0``.
+The observer is sampled every ``dt``; the input is held over the sample
+(zero-order hold) and ``eta`` is recomputed exactly from every measurement,
+so only the integral of ``dx3hat/dt`` over each sample is approximated.
+Write ``dx3hat/dt = m + c0*u - c*K(q)*zhat + b`` with ``c0 = Lobs*(1-alpha)``,
+``c = c0*(1-alpha)``, the measurement-driven part
+``m = c0*(M'*qd^2 - alpha*K*q - (C+D)*qd - G) + A*qd`` and the Bouc-Wen shape
+terms ``b = -beta*|qd|*|zhat|^(n-1)*zhat - gamma*qd*|zhat|^n``. Over the
+sample from ``t_k`` to ``t_k+1``:
+
+- ``c0*u`` is constant, integrated exactly;
+- ``m`` and ``-c*K*zhat`` by the trapezoidal rule; the end-point half is
+  applied when the measurement at ``t_k+1`` arrives, and since it is linear
+  in ``zhat_k+1`` it is solved in closed form:
+  ``zhat_k+1 = (x3' - eta_k+1)/(1 + dt/2*c*K_k+1)`` with ``x3'`` the state
+  after the explicit parts. No future value is ever needed;
+- ``b`` by forward Euler from the start of the sample (it is small: ~5e-3
+  1/s against ~1 1/s for the other terms with the paper's values).
+
+Why not plain forward Euler: ``m`` and ``c*K*zhat`` are large (~1 1/s with
+the paper's gains) and balance only on average, so the left-endpoint rule
+leaves a bias of order ``dt/2`` times their rate of change in ``zhat``:
+about 4e-4 rad on the paper's sine at 1 kHz, as large as the tracking error
+itself. The scheme above is second order in ``dt`` for everything but
+``b``. ``|z|^(n-1)*z`` is written as ``copysign(|z|^n, z)``, finite for
+every real ``n > 0``.
 """
 
 from __future__ import annotations
@@ -64,14 +78,18 @@ class IIObserver:
         gain = self._gain = self.Lobs * (1.0 - p.alpha)
         # Everything step-invariant, in the order _terms/advance unpack it.
         self._constants = (a0, a2, a4, 2.0 * a2, 4.0 * a4, b1, b3, b5, *p.k,
-                           p.symmetric_stiffness, p.D, p.alpha)
-        self._bw = (p.A, p.beta, p.gamma, p.n, gain, 1.0 - p.alpha, self.dt)
+                           p.symmetric_stiffness, p.D, p.alpha, p.A)
+        self._bw = (p.beta, p.gamma, p.n, gain, self.dt)
+        self._c = gain * (1.0 - p.alpha)
+        self._half_dt = 0.5 * self.dt
         self.reset()
 
     def reset(self) -> None:
         """Forget the state: the next measurement starts ``x3hat = eta`` so that ``zhat = 0``."""
         self._x3hat = None
         self._zhat = 0.0
+        self._measured = 0.0
+        self._coupling = 0.0
         self._pending = None
 
     @property
@@ -86,16 +104,17 @@ class IIObserver:
 
     def estimate(self, q: float, qd: float) -> float:
         """Take the measurement at the start of a sample and return ``zhat`` there."""
-        self._pending = (qd, self._terms(q, qd))
+        self._terms(q, qd)
+        self._pending = qd
         return self._zhat
 
     def advance(self, u: float) -> None:
         """Advance ``x3hat`` by ``dt`` with ``u`` [N m] held, from the last :meth:`estimate`."""
         if self._pending is None:
             raise RuntimeError("advance() needs a measurement first: call estimate(q, qd)")
-        qd, (_, K, known, dm_qd2) = self._pending
+        qd = self._pending
         self._pending = None
-        self._advance(qd, dm_qd2, known, K, u)
+        self._advance(qd, u)
 
     def update(self, q: float, qd: float, u: float) -> float:
         """Measurement at the start of a sample, input held over it; return ``zhat`` at the start."""
@@ -106,26 +125,34 @@ class IIObserver:
     # ObserverBasedController calls _terms and _advance directly: it needs
     # the same model terms, so the model is evaluated once per sample.
     def _terms(self, q, qd):
-        """Set ``zhat`` at (q, qd); return ``(M, K, known, M'*qd^2)`` with
-        ``known = alpha*K*q + (C+D)*qd + G``."""
-        a0, a2, a4, da2, da4, b1, b3, b5, k0, k1, k2, k3, k4, k5, sym, D, alpha = self._constants
+        """Take a measurement, set ``zhat``; return ``(M, K, known)``, ``known = alpha*K*q + (C+D)*qd + G``."""
+        a0, a2, a4, da2, da4, b1, b3, b5, k0, k1, k2, k3, k4, k5, sym, D, alpha, A = self._constants
+        gain = self._gain
         q2 = q * q
         s = abs(q) if sym else q
         K = k0 + s * (k1 + s * (k2 + s * (k3 + s * (k4 + s * k5))))
         M = a0 + q2 * (a2 + q2 * a4)
         dM = q * (da2 + q2 * da4)
-        G = q * (b1 + q2 * (b3 + q2 * b5))
-        known = alpha * K * q + (0.5 * dM * qd + D) * qd + G
-        eta = self._gain * M * qd
+        known = alpha * K * q + (0.5 * dM * qd + D) * qd + q * (b1 + q2 * (b3 + q2 * b5))
+        measured = gain * (dM * qd * qd - known) + A * qd
+        eta = gain * M * qd
         if self._x3hat is None:
             self._x3hat = eta
-        self._zhat = self._x3hat - eta
-        return M, K, known, dM * qd * qd
+            zhat = 0.0
+        else:  # end-point half of the trapezoid over the sample that just ended
+            half_dt = self._half_dt
+            x3 = self._x3hat + half_dt * (measured - self._measured + self._coupling)
+            zhat = (x3 - eta) / (1.0 + half_dt * self._c * K)
+            self._x3hat = zhat + eta
+        self._measured = measured
+        self._coupling = self._c * K * zhat
+        self._zhat = zhat
+        return M, K, known
 
-    def _advance(self, qd, dm_qd2, known, K, u):
-        A, beta, gamma, n, gain, one_minus_alpha, dt = self._bw
+    def _advance(self, qd, u):
+        beta, gamma, n, gain, dt = self._bw
         zhat = self._zhat
         zn = abs(zhat) ** n
-        rate = (gain * (dm_qd2 + u - known - one_minus_alpha * K * zhat)
-                + A * qd - beta * abs(qd) * math.copysign(zn, zhat) - gamma * qd * zn)
+        rate = (self._measured + gain * u - self._coupling
+                - beta * abs(qd) * math.copysign(zn, zhat) - gamma * qd * zn)
         self._x3hat += dt * rate

@@ -57,6 +57,7 @@ class ObserverBasedController:
         self.lam = check_positive("lam", lam)
         self.observer = IIObserver(self.params, Lobs=Lobs, dt=self.dt)
         self.Lobs = self.observer.Lobs
+        self._one_minus_alpha = 1.0 - self.params.alpha
         self.reset()
 
     @property
@@ -74,13 +75,13 @@ class ObserverBasedController:
         q, qd = measurement
         qr, dqr, ddqr = reference
         observer = self.observer
-        M, K, known, dm_qd2 = observer._terms(q, qd)
+        M, K, known = observer._terms(q, qd)
         zhat = observer._zhat
         velocity_error = dqr - qd
         lam = self.lam
         r = velocity_error + lam * (qr - q)
-        u = (known + observer._bw[5] * K * zhat
+        u = (known + self._one_minus_alpha * K * zhat
              + M * (ddqr + lam * velocity_error + self.Kc * r))
-        observer._advance(qd, dm_qd2, known, K, u)
+        observer._advance(qd, u)
         self.zhat = zhat
         return u

@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from collections import deque
+from typing import Callable, Deque, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -111,8 +112,8 @@ class AuroraDevice:
         self._frame_index: Optional[int] = None
         self._frame_number = 0
         self._frame_pose = self._pose
-        self.commands: List[str] = []
-        """Names of every command received (for tests and logs)."""
+        self.commands: Deque[str] = deque(maxlen=4096)
+        """Names of the latest commands received (for tests and logs)."""
         self._power_on()
 
     # ------------------------------------------------------------------ state

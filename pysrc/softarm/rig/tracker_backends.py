@@ -1,0 +1,332 @@
+"""The two ways the host talks to the NDI Aurora: the project's pyserial subset, or ndicapi.
+
+Both backends offer the same small interface to
+:class:`softarm.rig.tracker.AuroraTracker`:
+``open()``, ``handshake() -> (firmware text, handle list)``, ``start()``,
+``poll() -> [ToolTransform]``, ``stop()``, ``close()``; each raises
+:class:`BackendError` with a ``kind`` (``"vanished"``, ``"timeout"``,
+``"protocol"``, ``"device"``) that the adapter turns into a
+:class:`~softarm.rig.tracker.TrackerError` saying what to check.
+
+Only the one configured port is ever opened: neither backend enumerates or
+probes other serial ports (ndicapi's ``ndiProbe`` is not used either: it
+holds the Python GIL for up to 7 s and sends a break on failure).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable, List, Optional, Tuple
+
+from . import ndi_protocol as ndi
+
+TOOL_REQUEST = "*********1****"
+"""PHRQ wildcard arguments: any hardware device, system type, port; a wired tool."""
+
+
+class BackendError(RuntimeError):
+    """A backend failure; ``kind`` says what kind (see the module docstring)."""
+
+    def __init__(self, kind: str, message: str):
+        super().__init__(message)
+        self.kind = kind
+
+
+class SerialBackend:
+    """The NDI subset of :mod:`softarm.rig.ndi_protocol` over a pyserial URL.
+
+    Parameters
+    ----------
+    settings
+        A :class:`softarm.rig.tracker.TrackerSettings`.
+    serial_for_url
+        Factory of the port (``serial.serial_for_url``; replaceable in tests).
+    """
+
+    def __init__(self, settings, serial_for_url: Optional[Callable] = None):
+        self.settings = settings
+        self._factory = serial_for_url
+        self._port = None
+        self._buffer = b""
+
+    # -- life cycle ---------------------------------------------------
+    def open(self) -> None:
+        """Open the configured port at 9600 baud (the Aurora's rate after power-on)."""
+        factory = self._factory
+        if factory is None:
+            import serial
+            factory = serial.serial_for_url
+        try:
+            self._port = factory(self.settings.port, baudrate=9600, timeout=0.02, write_timeout=1.0)
+        except Exception as exc:  # noqa: BLE001 -- pyserial raises several types
+            raise BackendError("vanished", f"cannot open {self.settings.port!r}: {exc}") from exc
+        self._buffer = b""
+        self._port.reset_input_buffer()
+
+    def handshake(self) -> Tuple[str, List[int]]:
+        """INIT (with a break and RESET if needed), COMM, VER, tool set-up; return firmware and handles."""
+        self._init_with_reset()
+        if self.settings.baud != 9600:
+            self.command("COMM", ndi.comm_args(self.settings.baud))
+            # The device switches after its reply; give it time before talking faster.
+            time.sleep(0.05)
+            self._port.baudrate = self.settings.baud
+        firmware = self.command("VER", "0")
+        if self.settings.rom_path:
+            self._load_rom(Path(self.settings.rom_path))
+        for _ in range(4):  # newly initialised tools may expose more handles (NDI API guide)
+            pending = ndi.decode_phsr(self.command("PHSR", "02"))
+            if not pending:
+                break
+            for entry in pending:
+                self.command("PINIT", f"{entry.handle:02X}")
+        for entry in ndi.decode_phsr(self.command("PHSR", "03")):
+            self.command("PENA", f"{entry.handle:02X}D")
+        handles = [e.handle for e in ndi.decode_phsr(self.command("PHSR", "04"))]
+        return firmware, handles
+
+    def start(self) -> None:
+        """TSTART."""
+        self.command("TSTART")
+
+    def poll(self) -> List[ndi.ToolTransform]:
+        """One BX (or TX) round trip: the transforms of the latest frame."""
+        option = f"{ndi.REPLY_TRANSFORMS | ndi.REPLY_ALL_TRANSFORMS:04X}"
+        if self.settings.reply == "tx":
+            return ndi.decode_tx(self.command("TX", option))[0]
+        return ndi.decode_bx(self.exchange("BX", option, binary=True))[0]
+
+    def stop(self) -> None:
+        """TSTOP."""
+        self.command("TSTOP")
+
+    def close(self) -> None:
+        """Return the device to 9600 baud (best effort) and close the port. Safe twice."""
+        port, self._port = self._port, None
+        if port is None:
+            return
+        try:
+            if self.settings.baud != 9600 and port.is_open:
+                # So that the next session's INIT works without a break.
+                self._port = port
+                self.command("COMM", ndi.comm_args(9600))
+        except Exception:  # noqa: BLE001 -- closing must not fail because the device is gone
+            pass
+        finally:
+            self._port = None
+            try:
+                port.close()
+            except Exception:  # noqa: BLE001
+                pass
+
+    def discard_input(self) -> None:
+        """Drop buffered input (after a corrupted reply, to resynchronise)."""
+        self._buffer = b""
+        try:
+            self._port.reset_input_buffer()
+        except Exception as exc:  # noqa: BLE001
+            raise BackendError("vanished", f"port {self.settings.port!r}: {exc}") from exc
+
+    # -- exchanges ----------------------------------------------------
+    def command(self, name: str, args: str = "") -> str:
+        """Send a command and return its text reply (CRC checked, ERRORxx raised)."""
+        raw = self.exchange(name, args)
+        try:
+            return ndi.decode_reply(raw, name)
+        except ndi.NdiDeviceError as exc:
+            raise BackendError("device", str(exc)) from exc
+        except ndi.NdiProtocolError as exc:
+            raise BackendError("protocol", f"{name}: {exc}") from exc
+
+    def exchange(self, name: str, args: str = "", *, binary: bool = False,
+                 timeout: Optional[float] = None) -> bytes:
+        """Send a command, return the raw reply; a text reply to a binary command is decoded as an error."""
+        try:
+            self._port.write(ndi.encode_command(name, args))
+        except Exception as exc:  # noqa: BLE001
+            raise BackendError("vanished", f"writing {name} to {self.settings.port!r} failed: {exc}") from exc
+        raw = self._read_reply(name, self.settings.reply_timeout if timeout is None else timeout)
+        if binary and not raw.startswith(ndi.BX_START):
+            # The device refused: ERRORxx comes as text.
+            self.command_error(name, raw)
+        return raw
+
+    def command_error(self, name: str, raw: bytes) -> None:
+        """Raise the error a text reply to a binary command carries."""
+        try:
+            text = ndi.decode_reply(raw, name)
+        except ndi.NdiDeviceError as exc:
+            raise BackendError("device", str(exc)) from exc
+        except ndi.NdiProtocolError as exc:
+            raise BackendError("protocol", f"{name}: {exc}") from exc
+        raise BackendError("protocol", f"{name}: expected a binary reply, got {text[:40]!r}")
+
+    def _read_reply(self, name: str, timeout: float) -> bytes:
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                reply, self._buffer = ndi.split_reply(self._buffer)
+            except ndi.NdiProtocolError as exc:
+                self._buffer = b""
+                raise BackendError("protocol", f"{name}: {exc}") from exc
+            if reply is not None:
+                return reply
+            if time.monotonic() > deadline:
+                self._buffer = b""
+                raise BackendError("timeout", f"no reply to {name} within {timeout:g} s")
+            try:
+                chunk = self._port.read(max(1, self._port.in_waiting))
+            except Exception as exc:  # noqa: BLE001 -- SerialException, OSError
+                raise BackendError("vanished", f"reading the reply to {name} failed: {exc}") from exc
+            self._buffer += chunk
+
+    def _init_with_reset(self) -> None:
+        try:
+            self.command("INIT")
+            return
+        except BackendError as exc:
+            if exc.kind == "vanished":
+                raise
+        # No sensible answer at 9600 baud: the device may still run at another rate
+        # from a previous session. A break resets it to 9600 (NDI API guide, RESET).
+        self._buffer = b""
+        self._port.reset_input_buffer()
+        try:
+            self._port.send_break(0.25)
+        except Exception:  # noqa: BLE001 -- not every URL handler can send a break
+            pass
+        raw = self._read_reply("BREAK", self.settings.reset_timeout)
+        try:
+            text = ndi.decode_reply(raw, "BREAK")
+        except (ndi.NdiProtocolError, ndi.NdiDeviceError) as exc:
+            raise BackendError("protocol", f"after a serial break: {exc}") from exc
+        if text != "RESET":
+            raise BackendError("protocol", f"after a serial break the device sent {text!r}, not RESET")
+        self.command("INIT")
+
+    def _load_rom(self, path: Path) -> None:
+        data = path.read_bytes()[:1024]
+        data += bytes(-len(data) % 64)
+        handle = int(self.command("PHRQ", TOOL_REQUEST), 16)
+        for address in range(0, len(data), 64):
+            self.command("PVWR", f"{handle:02X}{address:04X}{data[address:address + 64].hex().upper()}")
+
+
+class NdicapiBackend:
+    """The same exchanges through ndicapi (module ``ndicapy``), the NDI library of the field.
+
+    ndicapi opens device paths only (no pyserial URLs), adjusts the host's
+    baud rate itself after COMM, and parses BX/TX in C. Its blocking calls
+    release the GIL (measured: a 1 kHz Python thread kept running during a
+    0.5 s reply), so its reader thread does not stall the control loop.
+    """
+
+    def __init__(self, settings):
+        self.settings = settings
+        self._device = None
+        self._handle_byte = b""
+        self._ndicapy = None
+
+    def open(self) -> None:
+        """``ndiOpen`` the configured device path."""
+        try:
+            import ndicapy
+        except ImportError as exc:
+            raise BackendError("device", "backend 'ndicapi' needs the ndicapi package "
+                                         "(pip install scikit-surgerynditracker)") from exc
+        self._ndicapy = ndicapy
+        self._device = ndicapy.ndiOpen(self.settings.port)
+        if not self._device:
+            raise BackendError("vanished", f"ndicapi cannot open {self.settings.port!r}")
+
+    def _command(self, text: str):
+        try:
+            reply = self._ndicapy.ndiCommand(self._device, text)
+        except OSError as exc:
+            raise BackendError("device", f"{text}: {exc}") from exc
+        error = self._ndicapy.ndiGetError(self._device)
+        if error:
+            kind = {0x100: "protocol", 0x103: "timeout", 0x104: "vanished", 0x105: "vanished"}.get(error, "device")
+            raise BackendError(kind, f"{text}: {self._ndicapy.ndiErrorString(error)} (0x{error:X})")
+        return reply
+
+    def handshake(self) -> Tuple[str, List[int]]:
+        """Same sequence as :meth:`SerialBackend.handshake`, through ndicapi."""
+        api = self._ndicapy
+        try:
+            self._command("INIT:")
+        except BackendError:
+            try:
+                api.ndiRESET(self._device)
+            except OSError as exc:
+                raise BackendError("timeout", f"no reply to INIT and no RESET after a break: {exc}") from exc
+            self._command("INIT:")
+        if self.settings.baud != 9600:
+            self._command(f"COMM:{ndi.comm_args(self.settings.baud)}")
+        firmware = api.ndiVER(self._device, 0)
+        if self.settings.rom_path:
+            self._command(f"PHRQ:{TOOL_REQUEST}")
+            handle = api.ndiGetPHRQHandle(self._device)
+            if api.ndiPVWRFromFile(self._device, handle, self.settings.rom_path) != 0:
+                raise BackendError("device", f"writing the tool definition {self.settings.rom_path!r} failed")
+        for _ in range(4):
+            self._command("PHSR:02")
+            count = api.ndiGetPHSRNumberOfHandles(self._device)
+            if not count:
+                break
+            for handle in [api.ndiGetPHSRHandle(self._device, i) for i in range(count)]:
+                self._command(f"PINIT:{handle:02X}")
+        self._command("PHSR:03")
+        for handle in [api.ndiGetPHSRHandle(self._device, i)
+                       for i in range(api.ndiGetPHSRNumberOfHandles(self._device))]:
+            self._command(f"PENA:{handle:02X}D")
+        self._command("PHSR:04")
+        handles = [api.ndiGetPHSRHandle(self._device, i) for i in range(api.ndiGetPHSRNumberOfHandles(self._device))]
+        return firmware, handles
+
+    def select(self, handle: int) -> None:
+        """The handle :meth:`poll` reports (ndicapi is asked per handle)."""
+        self._handle_byte = bytes([handle])
+
+    def start(self) -> None:
+        """TSTART."""
+        self._command("TSTART:")
+
+    def poll(self) -> List[ndi.ToolTransform]:
+        """One BX (or TX) round trip; the selected handle's transform."""
+        api, dev, h = self._ndicapy, self._device, self._handle_byte
+        option = f"{ndi.REPLY_TRANSFORMS | ndi.REPLY_ALL_TRANSFORMS:04X}"
+        if self.settings.reply == "tx":
+            self._command(f"TX:{option}")
+            values, port_status, frame = api.ndiGetTXTransform(dev, h), api.ndiGetTXPortStatus(dev, h), \
+                api.ndiGetTXFrame(dev, h)
+        else:
+            self._command(f"BX:{option}")
+            values, port_status, frame = api.ndiGetBXTransform(dev, h), api.ndiGetBXPortStatus(dev, h), \
+                api.ndiGetBXFrame(dev, h)
+        handle = h[0]
+        if isinstance(values, str):  # "MISSING" or "DISABLED"
+            return [ndi.missing_transform(handle, int(port_status), int(frame), values == "DISABLED")]
+        return [ndi.ToolTransform(handle, ndi.HANDLE_VALID, tuple(values[:4]), tuple(values[4:7]), values[7],
+                                  int(port_status), int(frame))]
+
+    def discard_input(self) -> None:
+        """Nothing to do: ndicapi flushes on its own."""
+
+    def stop(self) -> None:
+        """TSTOP."""
+        self._command("TSTOP:")
+
+    def close(self) -> None:
+        """Return to 9600 baud (best effort) and ``ndiClose``. Safe twice."""
+        device, self._device = self._device, None
+        if device is None:
+            return
+        try:
+            if self.settings.baud != 9600:
+                self._ndicapy.ndiCommand(device, f"COMM:{ndi.comm_args(9600)}")
+        except Exception:  # noqa: BLE001
+            pass
+        finally:
+            self._ndicapy.ndiClose(device)

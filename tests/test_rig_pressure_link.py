@@ -1,0 +1,345 @@
+"""Host pressure link against the device state machine over real pseudo-terminals and sockets."""
+
+import math
+import os
+import select
+import socket
+import threading
+import time
+import tty
+
+import pytest
+
+from softarm.rig import pressure_protocol as wire
+from softarm.rig.pressure_device import PressureDevice
+from softarm.rig.pressure_link import DeviceInfo, PressureLink, PressureLinkError
+from softarm.rig.pressure_protocol import DeviceState, Frame, MessageType, VentReason
+
+
+class PtyDeviceServer:
+    """Serves a PressureDevice on the master side of a pseudo-terminal, in a thread."""
+
+    def __init__(self, device, reply_filter=None):
+        self.device = device
+        self.reply_filter = reply_filter
+        self.master, self._slave = os.openpty()
+        tty.setraw(self._slave)  # no echo before the host configures the port
+        self.name = os.ttyname(self._slave)
+        self.lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop.is_set():
+            try:
+                ready, _, _ = select.select([self.master], [], [], 0.001)
+                data = os.read(self.master, 4096) if ready else b""
+            except OSError:
+                return  # the master was closed (vanish) or the slave hung up
+            with self.lock:
+                out = self.device.receive(data, time.monotonic()) if data else self.device.tick(time.monotonic())
+            if out and self.reply_filter is not None:
+                out = self.reply_filter(out)
+            if out:
+                try:
+                    os.write(self.master, out)
+                except OSError:
+                    return
+
+    def vanish(self):
+        """Like pulling the USB cable: the device end disappears."""
+        self._stop.set()
+        self._thread.join(1.0)
+        os.close(self.master)
+        self.master = None
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(1.0)
+        for fd in (self.master, self._slave):
+            if fd is not None:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+
+
+@pytest.fixture
+def serve():
+    servers = []
+
+    def start(device=None, **kwargs):
+        server = PtyDeviceServer(device or PressureDevice(p_max=2.5, watchdog_timeout=0.1), **kwargs)
+        servers.append(server)
+        return server
+
+    yield start
+    for server in servers:
+        server.close()
+
+
+def wait_for(condition, timeout=1.0):
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.001)
+    return True
+
+
+def assert_safe_failure(info, link, fragment):
+    """The error says what went wrong and what to check, and the link is closed."""
+    text = str(info.value)
+    assert fragment in text, text
+    assert "vented" in text
+    assert not link.is_open
+
+
+@pytest.mark.parametrize("ack_mode", ["sync", "pipelined"])
+def test_handshake_set_ack_vent_over_a_pty(serve, ack_mode):
+    server = serve()
+    device = server.device
+    link = PressureLink(server.name, ack_mode=ack_mode, ack_timeout=0.05)
+    # Device reply: protocol 1, 3 channels, p_max 2.5 bar, watchdog 100 ms.
+    assert link.connect() == DeviceInfo(1, 3, 2.5, 0.1)
+    link.start()
+    assert device.state == DeviceState.ARMED and device.vented
+    for i in range(50):
+        sent = link.set_pressures((0.5, 1.0, 0.01 * i))
+        assert sent == pytest.approx((0.5, 1.0, 0.01 * i), abs=5e-4)  # 1 mbar wire resolution
+    link.heartbeat()  # also collects the last pipelined ACK
+    assert device.pressures == pytest.approx((0.5, 1.0, 0.49))
+    assert link.last_ack.state == DeviceState.ARMED
+    assert link.wait_stats()["count"] == 50
+    link.vent()
+    assert device.vented and device.state == DeviceState.DISARMED
+    assert device.vent_events[-1].reason == VentReason.COMMAND
+    link.start()  # arming again after a vent is allowed
+    link.set_pressures((0.2, 0.2, 0.2))
+    link.stop()
+    assert device.vented
+    link.close()
+    link.close()  # safe twice
+    assert not link.is_open
+
+
+def test_setpoints_are_clamped_to_the_lower_of_host_and_device_limits(serve):
+    server = serve(PressureDevice(p_max=1.2))
+    link = PressureLink(server.name, p_max=2.0, ack_mode="sync", ack_timeout=0.05)
+    link.connect()
+    assert link.p_max == 1.2
+    link.start()
+    assert link.set_pressures((3.0, -1.0, 0.7)) == (1.2, 0.0, 0.7)
+    assert server.device.pressures == (1.2, 0.0, 0.7)
+    assert server.device.state == DeviceState.ARMED  # never saw a setpoint above its limit
+    link.close()
+
+
+def test_keep_alive_holds_the_device_armed_without_setpoints(serve):
+    server = serve()
+    link = PressureLink(server.name, heartbeat_period=0.02, ack_timeout=0.05)
+    link.connect()
+    link.start()
+    link.set_pressures((0.3, 0.0, 0.0))
+    sent = 0
+    end = time.monotonic() + 0.35  # 3.5 watchdog periods
+    while time.monotonic() < end:
+        sent += link.keep_alive()
+        time.sleep(0.002)
+    # 0.35 s / 20 ms: about 17 heartbeats; at least one per watchdog period is needed.
+    assert sent >= 8
+    assert server.device.state == DeviceState.ARMED
+    assert server.device.pressures == (0.3, 0.0, 0.0)
+    assert not any(e.reason == VentReason.WATCHDOG for e in server.device.vent_events)
+    link.close()
+
+
+def test_watchdog_vents_when_commands_stop_and_the_host_then_fails_safe(serve):
+    server = serve()
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.05)
+    link.connect()
+    link.start()
+    link.set_pressures((1.0, 0.5, 0.0))
+    stopped = time.monotonic()
+    assert server.device.pressures == (1.0, 0.5, 0.0)
+    assert wait_for(lambda: server.device.vented, timeout=1.0)
+    # The device vented on its own after its 100 ms watchdog (the server polls every 1 ms).
+    event = server.device.vent_events[-1]
+    assert event.reason == VentReason.WATCHDOG
+    assert 0.1 <= event.t - stopped < 0.3
+    with pytest.raises(PressureLinkError) as info:
+        link.set_pressures((1.0, 0.5, 0.0))
+    assert_safe_failure(info, link, "device vented on its own (reason WATCHDOG)")
+
+
+@pytest.mark.parametrize("ack_mode", ["sync", "pipelined"])
+def test_corrupt_reply_vents_then_raises(serve, ack_mode):
+    server = serve()
+    link = PressureLink(server.name, ack_mode=ack_mode, ack_timeout=0.05)
+    link.connect()
+    link.start()
+    link.set_pressures((0.8, 0.0, 0.0))
+    link.heartbeat()
+    server.device.faults.corrupt_replies = 1
+    with pytest.raises(PressureLinkError) as info:
+        for _ in range(2):  # pipelined: the corrupt ACK is found at the next call
+            link.set_pressures((0.9, 0.0, 0.0))
+    assert_safe_failure(info, link, "corrupt frame from the device")
+    assert "check the cable" in str(info.value)
+    # The host sent VENT before giving up.
+    assert wait_for(lambda: server.device.vented)
+    assert server.device.vent_events[-1].reason == VentReason.COMMAND
+
+
+def test_stalled_device_times_out(serve):
+    server = serve()
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.02)
+    link.connect()
+    link.start()
+    server.device.faults.stalled = True
+    started = time.monotonic()
+    with pytest.raises(PressureLinkError) as info:
+        link.set_pressures((0.5, 0.5, 0.5))
+    assert_safe_failure(info, link, "no ACK within 0.02 s")
+    assert time.monotonic() - started < 0.5
+
+
+def test_nak_vents_then_raises(serve):
+    server = serve()
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.05)
+    link.connect()
+    link.start()
+    with server.lock:  # the board reset behind the host's back
+        server.device.state = DeviceState.DISARMED
+    with pytest.raises(PressureLinkError) as info:
+        link.set_pressures((0.5, 0.5, 0.5))
+    assert_safe_failure(info, link, "device rejected request")
+    assert "NOT_ARMED" in str(info.value)
+
+
+def test_reply_with_the_wrong_sequence_number_vents_then_raises(serve):
+    def shift_ack_seq(data):
+        out = b""
+        for frame in wire.FrameDecoder().feed(data):
+            seq = frame.seq % 255 + 1 if frame.type == MessageType.ACK else frame.seq
+            out += wire.encode_frame(Frame(frame.type, seq, frame.fields))
+        return out
+
+    server = serve(reply_filter=shift_ack_seq)
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.05)
+    link.connect()  # HELLO_REPLY is untouched
+    with pytest.raises(PressureLinkError) as info:
+        link.start()
+    assert_safe_failure(info, link, "carries sequence number")
+    assert wait_for(lambda: server.device.state == DeviceState.DISARMED)
+
+
+def test_version_mismatch_is_refused(serve):
+    server = serve(PressureDevice(protocol_version=2))
+    link = PressureLink(server.name, ack_timeout=0.05)
+    with pytest.raises(PressureLinkError) as info:
+        link.connect()
+    assert_safe_failure(info, link, "device speaks protocol version 2, this host 1")
+    assert "update the firmware" in str(info.value)
+
+
+def test_vanished_port_vents_what_it_can_then_raises(serve):
+    server = serve()
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.05)
+    link.connect()
+    link.start()
+    server.vanish()
+    with pytest.raises(PressureLinkError) as info:
+        link.set_pressures((0.5, 0.5, 0.5))
+    text = str(info.value)
+    assert ("vanished" in text or "no ACK" in text), text
+    assert "vented" in text and not link.is_open
+
+
+def test_silent_port_fails_the_handshake(serve):
+    master, slave = os.openpty()
+    try:
+        tty.setraw(slave)
+        link = PressureLink(os.ttyname(slave), connect_timeout=0.1)
+        with pytest.raises(PressureLinkError) as info:
+            link.connect()
+        assert_safe_failure(info, link, "no HELLO reply within 0.1 s")
+        assert "port name" in str(info.value) and "baud rate" in str(info.value)
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def test_loopback_is_detected():
+    # loop:// echoes the host's own HELLO back: not a device.
+    link = PressureLink("loop://", connect_timeout=0.1)
+    with pytest.raises(PressureLinkError) as info:
+        link.connect()
+    assert_safe_failure(info, link, "expected HELLO_REPLY for request 1, got HELLO")
+
+
+def test_unopenable_port_says_what_to_check():
+    link = PressureLink("/dev/softarm-no-such-port")
+    with pytest.raises(PressureLinkError, match="cannot open pressure port .* check the port name"):
+        link.connect()
+    assert not link.is_open
+
+
+def test_calls_before_connect_are_errors_and_close_is_always_safe():
+    link = PressureLink("loop://")
+    for call in (link.start, link.heartbeat, link.vent, lambda: link.set_pressures((0, 0, 0))):
+        with pytest.raises(PressureLinkError, match="not connected"):
+            call()
+    link.stop()  # nothing to vent
+    link.close()
+    link.close()
+    assert not link.keep_alive()
+
+
+def test_non_finite_setpoint_vents_and_raises(serve):
+    server = serve()
+    with PressureLink(server.name, ack_mode="sync", ack_timeout=0.05) as link:
+        link.connect()
+        link.start()
+        link.set_pressures((0.5, 0.0, 0.0))
+        with pytest.raises(PressureLinkError) as info:
+            link.set_pressures((math.nan, 0.0, 0.0))
+        assert_safe_failure(info, link, "need 3 finite pressures")
+    assert wait_for(lambda: server.device.vented)
+
+
+def test_socket_url_against_the_device():
+    device = PressureDevice()
+    listener = socket.create_server(("127.0.0.1", 0))
+    port = listener.getsockname()[1]
+
+    def serve_one():
+        conn, _ = listener.accept()
+        with conn:
+            conn.settimeout(0.001)
+            while True:
+                try:
+                    data = conn.recv(4096)
+                    if not data:
+                        return
+                except socket.timeout:
+                    data = b""
+                out = device.receive(data, time.monotonic()) if data else device.tick(time.monotonic())
+                if out:
+                    conn.sendall(out)
+
+    thread = threading.Thread(target=serve_one, daemon=True)
+    thread.start()
+    try:
+        link = PressureLink(f"socket://127.0.0.1:{port}", ack_mode="sync", ack_timeout=0.05)
+        assert link.connect().channels == 3
+        link.start()
+        link.set_pressures((0.25, 0.5, 0.75))
+        assert device.pressures == (0.25, 0.5, 0.75)
+        link.stop()
+        assert device.vented
+        link.close()
+    finally:
+        thread.join(1.0)
+        listener.close()

@@ -20,7 +20,7 @@ from typing import Iterable, Sequence
 RUNTIME_DIR = Path(__file__).resolve().parent
 
 # The code shared by both FMI versions, in build order.
-_COMMON_SOURCES = ("instance.c", "solver.c", "snapshot.c")
+_COMMON_SOURCES = ("instance.c", "variables.c", "solver.c", "snapshot.c")
 _COMMON_HEADERS = ("model.h", "instance.h", "solver.h", "snapshot.h")
 
 _FMI_HEADERS = {
@@ -78,8 +78,8 @@ def runtime_sources(fmi_version: int) -> list[Path]:
     Returns
     -------
     list of pathlib.Path
-        The shared files (``instance.c``, ``solver.c``, ``snapshot.c``)
-        followed by ``fmi2Functions.c`` or ``fmi3Functions.c``. Compile them
+        The shared files (``instance.c``, ``variables.c``, ``solver.c``,
+        ``snapshot.c``) followed by ``fmi2Functions.c`` or ``fmi3Functions.c``. Compile them
         together with the model's ``model.c`` and its CasADi file.
     """
     _check_fmi_version(fmi_version)

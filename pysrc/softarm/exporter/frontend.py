@@ -1,0 +1,349 @@
+"""Front end: a Modelica library folder -> a flat model in CasADi SX.
+
+pymoca 0.12.0 parses and flattens; :mod:`softarm.exporter.pymoca_workarounds`
+corrects what it gets wrong; :mod:`softarm.exporter.unsupported` rejects what
+the exporter cannot export. The result, :class:`FlatModel`, holds scalar SX
+symbols with clean names (``k[1]`` for element 1 of ``k``), the residual
+equations, the parameter checks from the asserts and the metadata
+(units, descriptions, experiment, documentation) the FMU needs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+from pymoca import ast
+from pymoca.backends.casadi import generator
+from pymoca.tree import flatten
+
+from . import pymoca_workarounds as workarounds
+from .errors import ExportError
+from .unsupported import check_supported
+
+
+@dataclass
+class Variable:
+    """One scalar variable of the flat model."""
+
+    name: str
+    """Modelica name, array elements as ``k[1]``."""
+    symbol: ca.SX
+    role: str
+    """``"parameter"``, ``"state"``, ``"input"`` or ``"algebraic"``."""
+    type: str = "Real"
+    """``"Real"``, ``"Integer"`` or ``"Boolean"``."""
+    value: float | ca.SX | None = None
+    """Binding: a number for a free parameter, an expression for a dependent one."""
+    start: float | ca.SX | None = None
+    fixed: bool = False
+    unit: str = ""
+    description: str = ""
+    output: bool = False
+    """True for the model's outputs (a state or an algebraic variable)."""
+
+
+@dataclass
+class FlatModel:
+    """A flattened Modelica model, ready for :mod:`softarm.exporter.ode`."""
+
+    name: str
+    description: str
+    time: ca.SX
+    variables: list[Variable]
+    derivatives: dict[str, ca.SX]
+    """State name -> symbol standing for its derivative."""
+    equations: list[tuple[ca.SX, str]]
+    """Residuals ``r = 0`` with a readable text of each equation."""
+    initial_equations: list[tuple[ca.SX, str]]
+    checks: list[tuple[ca.SX, str]]
+    """Parameter conditions (1 when they hold) and their messages."""
+    experiment: dict[str, float] = field(default_factory=dict)
+    documentation: str = ""
+    source_hash: str = ""
+    warnings: list[str] = field(default_factory=list)
+    """Relations evaluated without event detection (``state_events="continuous"``)."""
+
+    def of_role(self, role: str) -> list[Variable]:
+        """The variables with ``role``, in name order."""
+        return sorted((v for v in self.variables if v.role == role), key=lambda v: v.name)
+
+
+def library_files(library_dir: Path) -> list[Path]:
+    """All files of a Modelica library, sorted by their path inside it."""
+    library_dir = Path(library_dir)
+    files = [p for p in library_dir.rglob("*") if p.is_file()
+             and not any(part.startswith(".") or part == "__pycache__"
+                         for part in p.relative_to(library_dir).parts)]
+    return sorted(files, key=lambda p: p.relative_to(library_dir).as_posix())
+
+
+def source_hash(library_dir: Path) -> str:
+    """SHA-256 over the library's files (relative names and contents)."""
+    digest = hashlib.sha256()
+    for path in library_files(library_dir):
+        digest.update(path.relative_to(library_dir).as_posix().encode() + b"\0")
+        digest.update(path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def _annotation_value(annotation, path: tuple[str, ...]):
+    """Primary values of a nested annotation entry, e.g. ('experiment',)."""
+    node = annotation
+    for name in path:
+        if not isinstance(node, ast.ClassModification):
+            return None
+        node = next((a.value.modifications[0] for a in node.arguments
+                     if isinstance(a.value, ast.ElementModification)
+                     and a.value.component.name == name and a.value.modifications), None)
+    return node
+
+
+def _experiment(annotation) -> dict[str, float]:
+    node = _annotation_value(annotation, ("experiment",))
+    result = {}
+    if isinstance(node, ast.ClassModification):
+        for argument in node.arguments:
+            mod = argument.value
+            value = mod.modifications[0] if mod.modifications else None
+            if isinstance(value, ast.Primary) and isinstance(value.value, (int, float)):
+                result[mod.component.name] = float(value.value)
+    return result
+
+
+def _documentation(annotation) -> str:
+    node = _annotation_value(annotation, ("Documentation", "info"))
+    return node.value if isinstance(node, ast.Primary) and isinstance(node.value, str) else ""
+
+
+def _primary(value, default=None):
+    value = getattr(value, "value", value)
+    return default if value is None else value
+
+
+def parse_library(library_dir: Path):
+    """Parse every ``.mo`` file of the library into one pymoca tree.
+
+    Returns
+    -------
+    tree : pymoca.ast.Tree
+    connectors : dict
+        The short connectors demoted to derived types (see
+        :func:`softarm.exporter.pymoca_workarounds.demote_short_connectors`).
+    """
+    texts = [p.read_text(encoding="utf-8") for p in library_files(library_dir)
+             if p.suffix == ".mo"]
+    if not texts:
+        raise ExportError(str(library_dir), "no .mo files in the library folder")
+    tree = None
+    for text in texts:
+        parsed = workarounds.parse_text(text)
+        if tree is None:
+            tree = parsed
+        else:
+            tree.extend(parsed)
+    connectors = workarounds.demote_short_connectors(
+        tree, workarounds.short_connector_prefixes(texts))
+    return tree, connectors
+
+
+def _pymoca_model(tree, model_name, state_events):
+    flat = flatten(tree, ast.ComponentRef.from_string(model_name))
+    flat_class = flat.classes[model_name]
+    warnings = check_supported(model_name, flat_class, state_events)
+    messages = workarounds.extract_asserts(flat_class)
+    workarounds.strip_event_operators(flat_class)
+    gen = generator.Generator(flat, model_name, generator._merge_default_options({}))
+    generator.GeneratorWalker().walk(gen, flat)
+    return gen.model, flat_class, messages, warnings
+
+
+def _scalar_names(name: str, shape: tuple[int, int]) -> list[str]:
+    size = shape[0] * shape[1]
+    if size == 1:
+        return [name]
+    if shape[1] == 1:
+        return [f"{name}[{i + 1}]" for i in range(size)]
+    # CasADi is column-major: element (i, j) is at i + j*rows.
+    return [f"{name}[{i + 1},{j + 1}]" for j in range(shape[1]) for i in range(shape[0])]
+
+
+def _as_numbers(value, size):
+    """A binding as a list of floats, or None when it is an expression."""
+    if isinstance(value, (ca.MX, ca.DM)):
+        if isinstance(value, ca.MX) and not value.is_constant():
+            return None
+        value = np.array(ca.DM(value)).ravel(order="F")
+    values = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+    if values.size != size:
+        return None
+    return [float(v) for v in values]
+
+
+def load(library_dir: Path, model_name: str, state_events: str = "error") -> FlatModel:
+    """Parse, flatten and translate ``model_name`` of a library folder.
+
+    Parameters
+    ----------
+    library_dir : path-like
+        The top package folder (holding ``package.mo``), e.g. ``modelica/SoftArm``.
+    model_name : str
+        Dotted class name, e.g. ``"SoftArm.Plant"``.
+    state_events : {"error", "continuous"}
+        Policy for event-generating relations, see
+        :func:`softarm.exporter.unsupported.check_supported`.
+
+    Returns
+    -------
+    FlatModel
+
+    Raises
+    ------
+    ExportError
+        For unsupported features or a class that is not found.
+    """
+    library_dir = Path(library_dir)
+    tree, connectors = parse_library(library_dir)
+    model_class = workarounds.find_class(tree, model_name)
+    causality = workarounds.top_level_causality(model_class, connectors)
+    workarounds.inline_derived_types(tree)
+    workarounds.alias_modifier_references(tree)
+    try:
+        model, flat_class, messages, warnings = _pymoca_model(tree, model_name, state_events)
+    except ExportError:
+        raise
+    except Exception as error:  # pymoca fails with bare KeyErrors etc.
+        raise ExportError(model_name, f"pymoca could not translate the model: "
+                          f"{type(error).__name__}: {error}") from error
+    flat_model = _translate(model, flat_class, messages, causality, model_name, model_class,
+                            source_hash(library_dir))
+    flat_model.warnings = warnings
+    return flat_model
+
+
+def _translate(model, flat_class, messages, causality, model_name, model_class, hash_):
+    groups = [("state", model.states), ("algebraic", model.alg_states),
+              ("parameter", model.parameters), ("constant", model.constants)]
+    if model.inputs:  # pymoca finds these only for plain `input Real` declarations
+        groups.append(("algebraic", model.inputs))
+    mx_in, sx_in, entries = [model.time], [ca.SX.sym("time")], []
+    for role, group in groups:
+        for var in group:
+            shape = var.symbol.shape
+            names = _scalar_names(var.symbol.name(), shape)
+            syms = [ca.SX.sym(n) for n in names]
+            mx_in.append(var.symbol)
+            sx_in.append(ca.reshape(ca.vertcat(*syms), *shape))
+            entries.append((role, var, names, syms))
+    for der in model.der_states:
+        mx_in.append(der.symbol)
+        sx_in.append(ca.SX.sym(der.symbol.name()))
+
+    bindings = []
+    for role, var, names, _ in entries:
+        for attr in ("value", "start"):
+            raw = getattr(var, attr)
+            if isinstance(raw, ca.MX) and not raw.is_constant():
+                bindings.append(ca.reshape(raw, -1, 1) if raw.numel() > 1 else raw)
+            else:
+                bindings.append(ca.MX.zeros(var.symbol.numel(), 1))
+    equations = [ca.reshape(e, -1, 1) for e in model.equations]
+    initial = [ca.reshape(e, -1, 1) for e in model.initial_equations]
+    mx_out = [ca.vertcat(*equations) if equations else ca.MX(0, 1),
+              ca.vertcat(*initial) if initial else ca.MX(0, 1), *bindings]
+    function = ca.Function("flat", mx_in, mx_out, {"allow_free": False}).expand()
+    out = function(*sx_in)
+    residuals, initial_residuals, bound = out[0], out[1], out[2:]
+
+    symbols = flat_class.symbols
+    variables, constants = [], {}
+    for number, (role, var, names, syms) in enumerate(entries):
+        value_expr, start_expr = bound[2 * number], bound[2 * number + 1]
+        numbers = _as_numbers(var.value, len(names))
+        starts = _as_numbers(var.start, len(names))
+        base = var.symbol.name()
+        symbol = symbols.get(base)
+        for i, (name, sym) in enumerate(zip(names, syms)):
+            value = numbers[i] if numbers is not None else (
+                None if role != "parameter" and role != "constant" else value_expr[i])
+            if role == "constant":
+                constants[name] = (sym, value)
+                continue
+            start = starts[i] if starts is not None else start_expr[i]
+            variables.append(Variable(
+                name=name, symbol=sym,
+                role="input" if causality.get(base) == "input" else role,
+                output=causality.get(base) == "output",
+                type={bool: "Boolean", int: "Integer"}.get(var.python_type, "Real"),
+                value=value, start=start, fixed=bool(var.fixed),
+                unit=str(_primary(getattr(symbol, "unit", None), "") or ""),
+                description=str(getattr(symbol, "comment", "") or "")))
+    _check_causality(model_name, variables, causality)
+    derivatives = {}
+    for state, der, sx in zip(model.states, model.der_states, sx_in[-len(model.der_states):] if model.der_states else []):
+        derivatives[state.symbol.name()] = sx
+
+    def texted(residual_vector, mx_list):
+        texts = []
+        for e in mx_list:
+            texts += [str(e)] * e.numel()
+        return [(residual_vector[i], texts[i]) for i in range(residual_vector.numel())]
+
+    eqs = texted(residuals, model.equations)
+    inits = texted(initial_residuals, model.initial_equations)
+    if constants:
+        syms = [s for s, _ in constants.values()]
+        vals = [v if v is not None else 0.0 for _, v in constants.values()]
+        subst = lambda e: ca.substitute(e, ca.vertcat(*syms), ca.vertcat(*vals))
+        eqs = [(subst(r), t) for r, t in eqs]
+        inits = [(subst(r), t) for r, t in inits]
+    return _lift_checks(FlatModel(
+        name=model_name, description=model_class.comment or "", time=sx_in[0],
+        variables=variables, derivatives=derivatives, equations=eqs,
+        initial_equations=inits, checks=[],
+        experiment=_experiment(model_class.annotation),
+        documentation=_documentation(model_class.annotation), source_hash=hash_), messages)
+
+
+def _check_causality(model_name, variables, causality):
+    found = {v.name.split("[")[0] for v in variables}
+    missing = sorted(set(causality) - found)
+    if missing:
+        raise ExportError(model_name, "inputs/outputs missing after flattening: "
+                          + ", ".join(missing))
+    bad = [v.name for v in variables if v.role == "input" and v.type != "Real"]
+    if bad:
+        raise ExportError(model_name, "only Real inputs are supported: " + ", ".join(bad))
+
+
+def _lift_checks(flat: FlatModel, messages: list[str]) -> FlatModel:
+    """Move the assert auxiliaries (pymoca workaround 4) into ``flat.checks``."""
+    by_name = {v.name: v for v in flat.variables}
+    kept_equations = []
+    checks = {}
+    for residual, text in flat.equations:
+        target = next((n for n in by_name if n.startswith(workarounds.CHECK_PREFIX)
+                       and ca.depends_on(residual, by_name[n].symbol)), None)
+        if target is None:
+            kept_equations.append((residual, text))
+            continue
+        # residual = v - cond  ->  cond = -residual(v = 0)
+        aux = by_name[target].symbol
+        condition = -ca.substitute(residual, aux, ca.SX(0))
+        if not ca.is_equal(ca.simplify(ca.jacobian(residual, aux)), ca.SX(1)):
+            raise ExportError(flat.name, "cannot read the assert condition", text)
+        checks[target] = condition
+    parameters = {v.name for v in flat.variables if v.role == "parameter"}
+    for index, message in enumerate(messages):
+        name = f"{workarounds.CHECK_PREFIX}{index}"
+        condition = checks[name]
+        if any(s.name() not in parameters for s in ca.symvar(condition)):
+            raise ExportError(flat.name, "asserts are supported on parameters only", message)
+        flat.checks.append((condition, message))
+    flat.variables = [v for v in flat.variables if not v.name.startswith(workarounds.CHECK_PREFIX)]
+    flat.equations = kept_equations
+    return flat

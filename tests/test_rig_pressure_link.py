@@ -88,11 +88,12 @@ def wait_for(condition, timeout=1.0):
     return True
 
 
-def assert_safe_failure(info, link, fragment):
+def assert_safe_failure(info, link, fragment, kind):
     """The error says what went wrong and what to check, and the link is closed."""
+    assert info.value.kind == kind
     text = str(info.value)
     assert fragment in text, text
-    assert "vented" in text
+    assert "VENT sent" in text or "VENT could not be written" in text
     assert not link.is_open
 
 
@@ -170,7 +171,7 @@ def test_watchdog_vents_when_commands_stop_and_the_host_then_fails_safe(serve):
     assert 0.1 <= event.t - stopped < 0.3
     with pytest.raises(PressureLinkError) as info:
         link.set_pressures((1.0, 0.5, 0.0))
-    assert_safe_failure(info, link, "device vented on its own (reason WATCHDOG)")
+    assert_safe_failure(info, link, "device vented on its own (reason WATCHDOG)", "device_vented")
 
 
 @pytest.mark.parametrize("ack_mode", ["sync", "pipelined"])
@@ -185,7 +186,7 @@ def test_corrupt_reply_vents_then_raises(serve, ack_mode):
     with pytest.raises(PressureLinkError) as info:
         for _ in range(2):  # pipelined: the corrupt ACK is found at the next call
             link.set_pressures((0.9, 0.0, 0.0))
-    assert_safe_failure(info, link, "corrupt frame from the device")
+    assert_safe_failure(info, link, "corrupt frame from the device", "corrupt")
     assert "check the cable" in str(info.value)
     # The host sent VENT before giving up.
     assert wait_for(lambda: server.device.vented)
@@ -201,7 +202,7 @@ def test_stalled_device_times_out(serve):
     started = time.monotonic()
     with pytest.raises(PressureLinkError) as info:
         link.set_pressures((0.5, 0.5, 0.5))
-    assert_safe_failure(info, link, "no ACK within 0.02 s")
+    assert_safe_failure(info, link, "no ACK within 0.02 s", "timeout")
     assert time.monotonic() - started < 0.5
 
 
@@ -214,7 +215,7 @@ def test_nak_vents_then_raises(serve):
         server.device.state = DeviceState.DISARMED
     with pytest.raises(PressureLinkError) as info:
         link.set_pressures((0.5, 0.5, 0.5))
-    assert_safe_failure(info, link, "device rejected request")
+    assert_safe_failure(info, link, "device rejected request", "nak")
     assert "NOT_ARMED" in str(info.value)
 
 
@@ -231,7 +232,7 @@ def test_reply_with_the_wrong_sequence_number_vents_then_raises(serve):
     link.connect()  # HELLO_REPLY is untouched
     with pytest.raises(PressureLinkError) as info:
         link.start()
-    assert_safe_failure(info, link, "carries sequence number")
+    assert_safe_failure(info, link, "carries sequence number", "protocol")
     assert wait_for(lambda: server.device.state == DeviceState.DISARMED)
 
 
@@ -240,7 +241,7 @@ def test_version_mismatch_is_refused(serve):
     link = PressureLink(server.name, ack_timeout=0.05)
     with pytest.raises(PressureLinkError) as info:
         link.connect()
-    assert_safe_failure(info, link, "device speaks protocol version 2, this host 1")
+    assert_safe_failure(info, link, "device speaks protocol version 2, this host 1", "handshake")
     assert "update the firmware" in str(info.value)
 
 
@@ -253,8 +254,8 @@ def test_vanished_port_vents_what_it_can_then_raises(serve):
     with pytest.raises(PressureLinkError) as info:
         link.set_pressures((0.5, 0.5, 0.5))
     text = str(info.value)
-    assert ("vanished" in text or "no ACK" in text), text
-    assert "vented" in text and not link.is_open
+    assert info.value.kind == "vanished" and "the port vanished?" in text, text
+    assert "VENT" in text and not link.is_open
 
 
 def test_silent_port_fails_the_handshake(serve):
@@ -264,7 +265,7 @@ def test_silent_port_fails_the_handshake(serve):
         link = PressureLink(os.ttyname(slave), connect_timeout=0.1)
         with pytest.raises(PressureLinkError) as info:
             link.connect()
-        assert_safe_failure(info, link, "no HELLO reply within 0.1 s")
+        assert_safe_failure(info, link, "no HELLO reply within 0.1 s", "handshake")
         assert "port name" in str(info.value) and "baud rate" in str(info.value)
     finally:
         os.close(master)
@@ -276,13 +277,14 @@ def test_loopback_is_detected():
     link = PressureLink("loop://", connect_timeout=0.1)
     with pytest.raises(PressureLinkError) as info:
         link.connect()
-    assert_safe_failure(info, link, "expected HELLO_REPLY for request 1, got HELLO")
+    assert_safe_failure(info, link, "expected HELLO_REPLY for request 1, got HELLO", "protocol")
 
 
 def test_unopenable_port_says_what_to_check():
     link = PressureLink("/dev/softarm-no-such-port")
-    with pytest.raises(PressureLinkError, match="cannot open pressure port .* check the port name"):
+    with pytest.raises(PressureLinkError, match="cannot open pressure port .* check the port name") as info:
         link.connect()
+    assert info.value.kind == "open"
     assert not link.is_open
 
 
@@ -305,7 +307,7 @@ def test_non_finite_setpoint_vents_and_raises(serve):
         link.set_pressures((0.5, 0.0, 0.0))
         with pytest.raises(PressureLinkError) as info:
             link.set_pressures((math.nan, 0.0, 0.0))
-        assert_safe_failure(info, link, "need 3 finite pressures")
+        assert_safe_failure(info, link, "need 3 finite pressures", "setpoint")
     assert wait_for(lambda: server.device.vented)
 
 

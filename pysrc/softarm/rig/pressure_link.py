@@ -30,7 +30,21 @@ _HINT_WIRE = ("check the cable, the port name, that the baud rate matches the fi
 
 
 class PressureLinkError(RuntimeError):
-    """The pressure link failed; the chambers were vented (if the device could hear it)."""
+    """The pressure link failed; VENT was sent first (if the port still worked).
+
+    ``kind`` says which failure it was, for callers that map errors to faults:
+    ``"open"`` (port cannot be opened), ``"usage"`` (called out of order),
+    ``"handshake"`` (no or wrong HELLO reply), ``"vanished"`` (read or write
+    failed), ``"corrupt"`` (bad frame from the device), ``"timeout"`` (no reply
+    in time), ``"device_vented"`` (the device vented on its own: watchdog,
+    corrupt frames), ``"nak"`` (request refused), ``"protocol"`` (wrong type,
+    sequence number, state or setpoints in a reply), ``"setpoint"`` (a
+    non-finite setpoint from the caller).
+    """
+
+    def __init__(self, message: str, kind: str = "protocol"):
+        super().__init__(message)
+        self.kind = kind
 
 
 @dataclass(frozen=True)
@@ -151,7 +165,7 @@ class PressureLink:
             version, channel count or limits do not fit.
         """
         if self._port is not None:
-            raise PressureLinkError("connect() called twice; close() first")
+            raise PressureLinkError("connect() called twice; close() first", "usage")
         # Reads block for at most this long, so deadlines overshoot by little.
         poll = min(self.ack_timeout / 2.0, 0.002)
         try:
@@ -160,7 +174,7 @@ class PressureLink:
             self._port = None
             raise PressureLinkError(f"cannot open pressure port {self.port_url!r}: {exc}; check the port "
                                     "name (ls /dev/ttyACM*), that the board is plugged in and that "
-                                    "nothing else has the port open") from exc
+                                    "nothing else has the port open", "open") from exc
         try:
             self._port.reset_input_buffer()
         except (serial.SerialException, OSError):
@@ -185,7 +199,7 @@ class PressureLink:
             problems.append(f"device watchdog {info.watchdog_timeout:g} s is not longer than the heartbeat "
                             f"period {self.heartbeat_period:g} s: lower limits.heartbeat_period")
         if problems:
-            self._fail("; ".join(problems))
+            self._fail("; ".join(problems), "handshake")
         self.device = info
         self.p_max = min(self.p_max, info.p_max)
         return info
@@ -212,7 +226,7 @@ class PressureLink:
         self._require_open("set_pressures")
         values = [float(p) for p in pressures]
         if len(values) != 3 or not all(math.isfinite(p) for p in values):
-            self._fail(f"refusing setpoints {values!r}: need 3 finite pressures (bug in the caller)")
+            self._fail(f"refusing setpoints {values!r}: need 3 finite pressures (bug in the caller)", "setpoint")
         clamped = tuple(min(max(p, 0.0), self.p_max) for p in values)
         mbar = wire.bar_to_mbar(clamped)
         started = time.perf_counter()
@@ -254,20 +268,31 @@ class PressureLink:
         if self._port is not None:
             self.vent()
 
-    def close(self) -> None:
-        """Vent if still possible, then close the port. Safe to call twice."""
+    def close(self) -> bool:
+        """Write VENT if still possible, then close the port. Safe to call twice.
+
+        Returns
+        -------
+        bool
+            True if VENT was written (it is not awaited); False if the port
+            was already closed or the write failed (the device's watchdog
+            then vents on its own).
+        """
         port, self._port = self._port, None
         if port is None:
-            return
+            return False
         self.armed = False
+        self._pending = None
+        written = True
         try:
             port.write(wire.encode(MessageType.VENT, self._next_seq()))
         except (serial.SerialException, OSError, ValueError):
-            pass  # the port is gone; the device's watchdog vents on its own
+            written = False  # the port is gone; the device's watchdog vents on its own
         try:
             port.close()
         except (serial.SerialException, OSError):
             pass
+        return written
 
     def __enter__(self) -> "PressureLink":
         return self
@@ -287,23 +312,28 @@ class PressureLink:
 
     def _require_open(self, what: str) -> None:
         if self._port is None:
-            raise PressureLinkError(f"{what}() on a pressure link that is not connected; call connect() first")
+            raise PressureLinkError(f"{what}() on a pressure link that is not connected; call connect() first", "usage")
 
     def _next_seq(self) -> int:
         self._seq = self._seq % 255 + 1  # 1..255; 0 is reserved for unsolicited frames
         return self._seq
 
-    def _fail(self, message: str) -> None:
+    def _fail(self, message: str, kind: str = "protocol") -> None:
         """Vent (best effort), close, raise."""
-        self.close()
-        raise PressureLinkError(f"pressure link {self.port_url!r}: {message}; chambers vented "
-                                "(or venting by the device's watchdog)")
+        watchdog = f"{self.device.watchdog_timeout:g} s" if self.device else "its timeout"
+        if self.close():
+            outcome = (f"VENT sent and the port closed (the device's watchdog vents within {watchdog} "
+                       "should it not arrive)")
+        else:
+            outcome = (f"VENT could not be written; the device's watchdog vents within {watchdog} "
+                       "if the board is still powered")
+        raise PressureLinkError(f"pressure link {self.port_url!r}: {message}; {outcome}", kind)
 
     def _write(self, data: bytes) -> None:
         try:
             self._port.write(data)
         except (serial.SerialException, OSError) as exc:
-            self._fail(f"write failed ({exc}): the port vanished? " + _HINT_WIRE)
+            self._fail(f"write failed ({exc}): the port vanished? " + _HINT_WIRE, "vanished")
 
     def _send(self, message_type: MessageType, *fields: int) -> int:
         seq = self._next_seq()
@@ -315,11 +345,11 @@ class PressureLink:
         try:
             data = self._port.read(max(1, self._port.in_waiting))
         except (serial.SerialException, OSError) as exc:
-            self._fail(f"read failed ({exc}): the port vanished? " + _HINT_WIRE)
+            self._fail(f"read failed ({exc}): the port vanished? " + _HINT_WIRE, "vanished")
         frames, outcomes = self._decoder.feed_with_errors(data)
         bad = [e for e in outcomes if e is not None]
         if bad:
-            self._fail(f"corrupt frame from the device ({bad[0]}): " + _HINT_WIRE)
+            self._fail(f"corrupt frame from the device ({bad[0]}): " + _HINT_WIRE, "corrupt")
         self._frames.extend(frames)
 
     def _await(self, seq: int, timeout: float, expected: MessageType, timeout_message: str) -> Frame:
@@ -334,7 +364,8 @@ class PressureLink:
                                "is another program writing to the port, or is it a loopback?")
                 return frame
             if time.monotonic() >= deadline:
-                self._fail(timeout_message.format(timeout=timeout, port=self.port_url))
+                self._fail(timeout_message.format(timeout=timeout, port=self.port_url),
+                           "handshake" if expected == MessageType.HELLO_REPLY else "timeout")
             self._read_frames()
 
     def _check_unexpected(self, frame: Frame, seq: int) -> None:
@@ -342,12 +373,12 @@ class PressureLink:
             reason = _name(VentReason, frame.fields[1])
             self._fail(f"device vented on its own (reason {reason}): "
                        + ("the host stopped sending in time (loop stalled?)" if reason == "WATCHDOG"
-                          else "check the cable and baud rate"))
+                          else "check the cable and baud rate"), "device_vented")
         if frame.type == MessageType.NAK:
             code = _name(ErrorCode, frame.fields[0])
             what = "a corrupt frame" if code == "BAD_FRAME" else f"request {frame.seq}"
             self._fail(f"device rejected {what} with {code}: " + (_HINT_WIRE if code == "BAD_FRAME"
-                                                                   else "check the firmware version"))
+                                                                   else "check the firmware version"), "nak")
         if frame.seq != seq:
             self._fail(f"reply {frame.type.name} carries sequence number {frame.seq}, expected {seq}: "
                        "a lost or duplicated frame; " + _HINT_WIRE)

@@ -56,15 +56,16 @@ def classify_link_error(exc: BaseException, t: float) -> RigFault:
 
 
 def classify_tracker_error(exc: BaseException, t: float) -> RigFault:
-    """The rig fault for a tracker failure (``TrackerError`` or OS error)."""
-    text = str(exc)
-    lowered = text.lower()
-    if isinstance(exc, OSError) or "vanish" in lowered or "disconnect" in lowered \
-            or "input/output" in lowered or "returned no data" in lowered:
-        return safety.PortVanished(f"tracker: {text}", t)
-    if "timed out" in lowered or "timeout" in lowered or "no reply" in lowered:
-        return safety.StaleFrame(f"tracker: {text}", t)
-    return safety.SerialError(f"tracker: {text}", t)
+    """The rig fault for a tracker failure (``TrackerError`` with its ``kind``, or OS error)."""
+    kind = "vanished" if isinstance(exc, OSError) else getattr(exc, "kind", "protocol")
+    detail = f"tracker: {exc}"
+    if kind == "vanished":
+        return safety.PortVanished(detail, t)
+    if kind == "timeout":
+        return safety.StaleFrame(detail, t)
+    if kind == "device" and "stopped reporting" in str(exc):
+        return safety.MissingFrame(detail, t)
+    return safety.SerialError(detail, t)
 
 
 class RigPlant:

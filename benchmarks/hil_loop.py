@@ -1,0 +1,85 @@
+#!/usr/bin/env python3
+"""HIL loop timing against the rig emulator: period error, missed deadlines, compute.
+
+    python benchmarks/hil_loop.py [--rates 100 500] [--duration 60] [--json]
+
+For each rate, runs the observer-based controller on the sine reference
+through the whole HIL path (RigPlant -> pseudo-terminals -> the emulator
+process with the FMU physics) and reports the pacer's statistics: period
+error p50/p99/max [ms], missed deadlines, the loop's compute time per period
+(from the tick to the next wait: tracker read, estimator, controller,
+pressure command, recording) and the pressure link's ACK waits, plus the
+tracking RMSE. Goal at 100 Hz: p99 period error <= 0.5 ms, no missed
+deadline, compute <= 5 % of the period.
+"""
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+GOAL_100HZ = {"period_error_p99_ms": 0.5, "missed_deadlines": 0, "compute_fraction": 0.05}
+
+
+def run_rate(rate: float, duration: float, out_dir: Path) -> dict:
+    from softarm.rig.config import load_config
+    from softarm.rig.hil import EMULATOR_PORT_PLACEHOLDER, build_controller, build_reference, run_experiment
+
+    overrides = {"ports.pressure_port": EMULATOR_PORT_PLACEHOLDER,
+                 "ports.tracker_port": EMULATOR_PORT_PLACEHOLDER,
+                 "rates.control_hz": rate,
+                 # The acknowledgement must arrive within the period (config rule).
+                 "limits.ack_timeout": min(0.005, 0.5 / rate)}
+    config = load_config(None, overrides)
+    outcome = run_experiment(config, build_controller("observer", config), build_reference("sine"),
+                             duration=duration, out_dir=out_dir, emulator=True, plots=False,
+                             reference_name="sine")
+    p = outcome.pacing
+    return {
+        "rate_hz": rate, "duration_s": duration, "stop_reason": outcome.result.stop_reason,
+        "message": outcome.fault_message or outcome.result.message,
+        "ticks": p.get("ticks"), "missed_deadlines": p.get("missed_deadlines"),
+        "period_error_p50_ms": p.get("period_error_p50_ms"),
+        "period_error_p99_ms": p.get("period_error_p99_ms"),
+        "period_error_max_ms": p.get("period_error_max_ms"),
+        "lateness_p99_ms": p.get("lateness_p99_ms"),
+        "compute_mean_ms": p.get("compute_mean_ms"), "compute_p99_ms": p.get("compute_p99_ms"),
+        "compute_max_ms": p.get("compute_max_ms"), "compute_fraction": p.get("compute_fraction"),
+        "ack_wait": outcome.metadata.get("pressure_ack_waits"),
+        "rmse": outcome.result.metrics.rmse,
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rates", type=float, nargs="+", default=[100.0, 500.0], metavar="HZ")
+    parser.add_argument("--duration", type=float, default=60.0, metavar="S")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args(argv)
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for rate in args.rates:
+            results[f"{rate:g}Hz"] = run_rate(rate, args.duration, Path(tmp) / f"{rate:g}")
+    first = results.get("100Hz")
+    if first is not None:
+        results["goal_100Hz_met"] = (first["period_error_p99_ms"] <= GOAL_100HZ["period_error_p99_ms"]
+                                     and first["missed_deadlines"] == 0
+                                     and first["compute_fraction"] <= GOAL_100HZ["compute_fraction"])
+    if args.json:
+        print(json.dumps(results))
+    else:
+        for name, r in results.items():
+            if not isinstance(r, dict):
+                print(f"{name}: {r}")
+                continue
+            print(f"{name}: {r['ticks']} ticks, period error p50/p99/max "
+                  f"{r['period_error_p50_ms']:.3f}/{r['period_error_p99_ms']:.3f}/"
+                  f"{r['period_error_max_ms']:.3f} ms, missed {r['missed_deadlines']}, compute "
+                  f"{r['compute_mean_ms']:.3f} ms mean ({100 * r['compute_fraction']:.1f} %), "
+                  f"p99 {r['compute_p99_ms']:.3f} ms; RMSE {r['rmse']:.4f} rad; {r['stop_reason']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -20,6 +20,7 @@ from typing import Optional, Sequence
 from softarm.cli_common import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, OneLineParser,
                                 UsageError, fail, number_or_text, parse_pairs)
 from softarm.simulation.loop import INTERRUPTED
+from softarm.simulation.results import finite_or_none
 from softarm.simulation.scenario import CONTROLLER_NAMES, REFERENCE_NAMES, Scenario, ScenarioError, run_scenario
 
 PROG = "cosimulate.py"
@@ -90,8 +91,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if isinstance(result.fault, FmuStartError):
         return fail(PROG, result.fault)
     if args.json:
-        print(json.dumps(summary(result, scenario, files), allow_nan=False,
-                         default=str).replace("NaN", "null"))
+        print(json.dumps(finite_or_none(summary(result, scenario, files)), allow_nan=False, default=str))
     if result.completed:
         if not args.json:
             m = result.metrics

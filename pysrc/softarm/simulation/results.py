@@ -82,20 +82,20 @@ def _json_default(value):
     return repr(value)
 
 
-def _finite_or_none(value):
+def finite_or_none(value):
     """JSON has no NaN: replace non-finite floats by None, recursively."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {str(k): _finite_or_none(v) for k, v in value.items()}
+        return {str(k): finite_or_none(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_finite_or_none(v) for v in value]
+        return [finite_or_none(v) for v in value]
     return value
 
 
 def write_json(path: PathLike, payload: dict) -> Path:
     """Write ``payload`` as indented JSON (NaN and infinities become ``null``)."""
-    text = json.dumps(_finite_or_none(payload), indent=2, sort_keys=False, default=_json_default)
+    text = json.dumps(finite_or_none(payload), indent=2, sort_keys=False, default=_json_default)
     return atomic_write(path, lambda f: f.write(text + "\n"))
 
 

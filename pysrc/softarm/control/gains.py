@@ -31,6 +31,10 @@ from softarm.control._checks import check_positive
 from softarm.model import OperatingBounds, PlantParameters
 
 
+#: Relative tolerance for equality in ``T1*T2 >= c^2`` (floating-point rounding only).
+_ROUNDING = 1e-12
+
+
 class GainCheck(NamedTuple):
     """Outcome of :func:`check_gains`."""
 
@@ -94,7 +98,7 @@ def check_gains(params: PlantParameters, Kc: float, Lobs: float, sigma: float,
     coupling = _coupling(params, bounds)
     if t1 > 0.0 and t2 > 0.0:
         margin = t1 * t2 / coupling**2 if coupling > 0.0 else math.inf
-        holds = margin >= 1.0
+        holds = margin >= 1.0 - _ROUNDING  # design_gains lands exactly on the boundary
     else:
         margin, holds = min(t1, t2), False
     printed_rhs, printed_rhs_at_zero = _printed_condition(params, bounds)

@@ -78,13 +78,20 @@ class SineReference:
         return ReferenceSample(self.amplitude * s, self._amp_w * math.cos(wt), -self._amp_w2 * s)
 
 
+#: How many problems the message of a :class:`CsvReferenceError` spells out (all are kept).
+_SHOWN_PROBLEMS = 10
+
+
 class CsvReferenceError(ValueError):
     """A malformed reference CSV; ``problems`` lists every problem with its line."""
 
     def __init__(self, path, problems: Sequence[str]):
         self.path = os.fspath(path)
         self.problems = list(problems)
-        super().__init__(f"{self.path}: " + "; ".join(self.problems))
+        shown = self.problems[:_SHOWN_PROBLEMS]
+        more = len(self.problems) - len(shown)
+        super().__init__(f"{self.path}: " + "; ".join(shown)
+                         + (f"; ... and {more} more" if more else ""))
 
 
 class CsvReference:

@@ -158,11 +158,8 @@ def parse_command(line: bytes) -> Command:
     if len(rest) < 4:
         raise NdiDeviceError(0x04)
     body, crc_text = line[:-4], rest[-4:]
-    try:
-        received = int(crc_text, 16)
-    except ValueError:
-        raise NdiDeviceError(0x04) from None
-    if received != crc16(body):
+    # Exact upper-case digits: a flipped case bit is a corruption too.
+    if crc_text != b"%04X" % crc16(body):
         raise NdiDeviceError(0x04)
     return Command(name, rest[:-4].decode("ascii", "replace"), True)
 
@@ -197,11 +194,8 @@ def decode_reply(raw: bytes, command: str = "") -> str:
     if not raw.endswith(CR) or len(raw) < 5:
         raise NdiProtocolError(f"reply {raw[:40]!r} is not terminated by CR or too short")
     body, crc_text = raw[:-5], raw[-5:-1]
-    try:
-        received = int(crc_text, 16)
-    except ValueError:
-        raise NdiProtocolError(f"reply {raw[:40]!r} has no hex CRC") from None
-    if received != crc16(body):
+    # Exact upper-case digits: a flipped case bit is a corruption too.
+    if crc_text != b"%04X" % crc16(body):
         raise NdiProtocolError(f"reply {raw[:40]!r} has a bad CRC ({crc_text.decode('ascii', 'replace')} "
                                f"received, {crc16(body):04X} computed)")
     try:

@@ -91,7 +91,8 @@ def _version(package: str) -> str:
 
 
 def export_fmu(library_dir: os.PathLike | str, model_name: str, out_path: os.PathLike | str,
-               fmi_version: int = 2, platforms: tuple[str, ...] = build.PLATFORMS) -> Path:
+               fmi_version: int = 2, platforms: tuple[str, ...] = build.PLATFORMS,
+               state_events: str = "error") -> Path:
     """Export a Modelica class of a library folder as an FMU.
 
     Parameters
@@ -106,6 +107,10 @@ def export_fmu(library_dir: os.PathLike | str, model_name: str, out_path: os.Pat
         2 (FMI 2.0) or 3 (FMI 3.0).
     platforms : tuple of str
         Binaries to include (``"linux64"``, ``"win64"``).
+    state_events : {"error", "continuous"}
+        Event-generating relations outside ``noEvent``: refuse (default) or
+        evaluate without event detection (see
+        :func:`softarm.exporter.unsupported.check_supported`).
 
     Returns
     -------
@@ -117,7 +122,8 @@ def export_fmu(library_dir: os.PathLike | str, model_name: str, out_path: os.Pat
     ExportError
         If the model is not supported or a build step fails; nothing is written.
     """
-    files = fmu_files(to_ode(load(Path(library_dir), model_name)), fmi_version, platforms)
+    flat = load(Path(library_dir), model_name, state_events=state_events)
+    files = fmu_files(to_ode(flat), fmi_version, platforms)
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.NamedTemporaryFile(dir=out_path.parent, suffix=".fmu.tmp",

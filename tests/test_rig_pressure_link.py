@@ -236,6 +236,38 @@ def test_reply_with_the_wrong_sequence_number_vents_then_raises(serve):
     assert wait_for(lambda: server.device.state == DeviceState.DISARMED)
 
 
+def test_handshake_skips_what_a_previous_session_left_on_the_line(serve):
+    # A late ACK of the previous session's closing VENT and a torn frame can
+    # arrive after the host flushed its input; the session starts at HELLO_REPLY.
+    first = [True]
+
+    def stale_then_reply(data):
+        if first[0]:
+            first[0] = False
+            return wire.encode(MessageType.ACK, 200, 0, 0, 0, 0) + b"\x12\x34\x00" + data
+        return data
+
+    server = serve(reply_filter=stale_then_reply)
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.05)
+    assert link.connect().protocol_version == 1
+    link.start()
+    link.set_pressures((0.1, 0.2, 0.3))
+    assert server.device.pressures == (0.1, 0.2, 0.3)
+    link.close()
+
+
+def test_two_sessions_in_a_row_on_the_same_port(serve):
+    server = serve()
+    for _ in range(3):
+        link = PressureLink(server.name, ack_timeout=0.05)
+        link.connect()
+        link.start()
+        link.set_pressures((0.4, 0.0, 0.0))
+        link.stop()
+        link.close()  # writes one more VENT whose ACK nobody reads
+    assert server.device.vented
+
+
 def test_version_mismatch_is_refused(serve):
     server = serve(PressureDevice(protocol_version=2))
     link = PressureLink(server.name, ack_timeout=0.05)

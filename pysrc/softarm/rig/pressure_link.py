@@ -184,7 +184,8 @@ class PressureLink:
         seq = self._send(MessageType.HELLO, wire.PROTOCOL_VERSION)
         reply = self._await(seq, self.connect_timeout, MessageType.HELLO_REPLY,
                             "no HELLO reply within {timeout:g} s from {port!r}: " + _HINT_WIRE
-                            + ", and that the firmware implements the SoftArm pressure protocol")
+                            + ", and that the firmware implements the SoftArm pressure protocol",
+                            handshake=True)
         version, channels, p_max_mbar, watchdog_ms = reply.fields
         info = DeviceInfo(version, channels, p_max_mbar / 1000.0, watchdog_ms / 1000.0)
         problems = []
@@ -341,23 +342,31 @@ class PressureLink:
         self._last_sent = time.monotonic()
         return seq
 
-    def _read_frames(self) -> None:
+    def _read_frames(self, tolerate_corrupt: bool = False) -> None:
         try:
             data = self._port.read(max(1, self._port.in_waiting))
         except (serial.SerialException, OSError) as exc:
             self._fail(f"read failed ({exc}): the port vanished? " + _HINT_WIRE, "vanished")
         frames, outcomes = self._decoder.feed_with_errors(data)
         bad = [e for e in outcomes if e is not None]
-        if bad:
+        if bad and not tolerate_corrupt:
             self._fail(f"corrupt frame from the device ({bad[0]}): " + _HINT_WIRE, "corrupt")
         self._frames.extend(frames)
 
-    def _await(self, seq: int, timeout: float, expected: MessageType, timeout_message: str) -> Frame:
-        """The reply to request ``seq``; any other frame is a protocol error."""
+    def _await(self, seq: int, timeout: float, expected: MessageType, timeout_message: str,
+               handshake: bool = False) -> Frame:
+        """The reply to request ``seq``; any other frame is a protocol error.
+
+        With ``handshake``, what a previous session left on the line (its
+        late replies, a partial frame) is skipped rather than fatal: the
+        session begins with the reply to this HELLO.
+        """
         deadline = time.monotonic() + timeout
         while True:
             while self._frames:
                 frame = self._frames.pop(0)
+                if handshake and frame.type >= 0x80 and (frame.type, frame.seq) != (expected, seq):
+                    continue
                 self._check_unexpected(frame, seq)
                 if frame.type != expected:
                     self._fail(f"expected {expected.name} for request {seq}, got {frame.type.name}: "
@@ -365,8 +374,8 @@ class PressureLink:
                 return frame
             if time.monotonic() >= deadline:
                 self._fail(timeout_message.format(timeout=timeout, port=self.port_url),
-                           "handshake" if expected == MessageType.HELLO_REPLY else "timeout")
-            self._read_frames()
+                           "handshake" if handshake else "timeout")
+            self._read_frames(tolerate_corrupt=handshake)
 
     def _check_unexpected(self, frame: Frame, seq: int) -> None:
         if frame.type == MessageType.STATUS and frame.seq == wire.SEQ_UNSOLICITED:

@@ -364,7 +364,8 @@ class AuroraDevice:
             self._frame_index = index
             return
         self._frame_index = index
-        self._frame_number += 1
+        # The counter runs with the clock whether or not anyone polls (first frame: 1).
+        self._frame_number = index + 1
         self._frame_pose = (self._measured_orientation(), self._pose[1].copy())
 
     def _measured_orientation(self) -> np.ndarray:

@@ -10,9 +10,11 @@
 ``Y . theta_hat`` estimates the whole elastic moment, the hysteresis
 included. Discrete time: ``u`` is computed with ``theta_hat`` at the current
 measurement, then ``theta_hat`` is advanced over the sample by forward Euler
-from that measurement (``theta_hat += dt*Gamma^-1*Y*r``). The adaptation is
-slow next to ``dt`` (``dt*|Y|^2/Gamma`` <= 3e-5 with the simulation tuning),
-so the left-endpoint rule is well inside its stable and accurate range.
+from that measurement (``theta_hat += dt*Gamma^-1*Y*r``). Euler is enough
+because the adaptation loop is slow next to ``dt``: through ``M*dr/dt ~
+-Y.(theta - theta_hat)`` it oscillates at about ``sqrt(|Y|^2/(Gamma*M))``,
+~85 rad/s at q = 0.5 with the simulation tuning (~57 rad/s with the
+experiment tuning), i.e. < 0.1 rad per 1 ms sample.
 """
 
 from __future__ import annotations

@@ -1,0 +1,123 @@
+"""Build FMUs of the hand-written fixture model with the SoftArm FMI runtime.
+
+The runtime is compiled exactly as the exporter compiles it (through
+``softarm.runtime.build_command``), with warnings as errors, so the tests
+exercise the same binary an exported FMU contains.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from softarm import runtime
+
+FIXTURE_DIR = Path(__file__).resolve().parent
+MODEL_C = FIXTURE_DIR / "model.c"
+MODEL_IDENTIFIER = "RuntimeFixture"
+TOKEN = "{8c4e810f-3df3-4a00-8276-176fa3c9f000}"
+STRICT_FLAGS = ["-Wall", "-Wextra", "-pedantic", "-Werror"]
+BINARY_FOLDER = {(2, "linux64"): "linux64", (3, "linux64"): "x86_64-linux",
+                 (2, "win64"): "win64", (3, "win64"): "x86_64-windows"}
+
+# Value references of the fixture (see model.c and modelDescription_fmi*.xml).
+VR = {
+    "time": 0, "m": 1, "k": 2, "c": 3, "s0": 4, "v0": 5, "d": 6, "enableInput": 7, "gain": 8,
+    "s": 10, "v": 11, "w": 12, "der(s)": 20, "der(v)": 21, "der(w)": 22, "F": 30,
+    "y_s": 40, "y_v": 41,
+    "solver.method": 50, "solver.relTol": 51, "solver.absTol": 52, "solver.hInit": 53,
+    "solver.hMin": 54, "solver.hMax": 55, "solver.fixedStep": 56, "solver.maxSteps": 57,
+}
+
+
+def include_dirs(fmi_version: int) -> list[Path]:
+    """Include path for the runtime, the FMI headers and the fixture."""
+    return [runtime.RUNTIME_DIR, runtime.fmi_headers(fmi_version)[0].parent, FIXTURE_DIR]
+
+
+def compile_binary(fmi_version: int, output: Path, platform: str = "linux64",
+                   extra_sources: tuple[Path, ...] = (), shared: bool = True) -> Path:
+    """Compile runtime + fixture into ``output``; raise with the compiler's output on failure."""
+    sources = [*runtime.runtime_sources(fmi_version), MODEL_C, *extra_sources]
+    command = runtime.build_command(platform, sources, include_dirs(fmi_version), output,
+                                    extra_flags=STRICT_FLAGS)
+    if not shared:  # a C harness linked with the runtime into an executable
+        command = [a for a in command if a not in ("-shared", "-fPIC", "-fvisibility=hidden")]
+        command.insert(1, "-g")
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0 or result.stderr.strip():
+        raise RuntimeError(f"{' '.join(command)}\n{result.stdout}{result.stderr}")
+    return output
+
+
+def build_fmu(fmi_version: int, folder: Path) -> Path:
+    """The fixture FMU (ME and CS, linux64 binary) for one FMI version."""
+    folder.mkdir(parents=True, exist_ok=True)
+    binary = compile_binary(fmi_version, folder / f"{MODEL_IDENTIFIER}.so")
+    fmu = folder / f"{MODEL_IDENTIFIER}_fmi{fmi_version}.fmu"
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        z.write(FIXTURE_DIR / f"modelDescription_fmi{fmi_version}.xml", "modelDescription.xml")
+        z.write(binary, f"binaries/{BINARY_FOLDER[(fmi_version, 'linux64')]}/{binary.name}")
+    return fmu
+
+
+def needs_gcc():
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not installed")
+
+
+@pytest.fixture(scope="session")
+def fmu2(tmp_path_factory) -> Path:
+    """Path of the FMI 2.0 fixture FMU (built once per test session)."""
+    needs_gcc()
+    return build_fmu(2, tmp_path_factory.mktemp("runtime_fmi2"))
+
+
+@pytest.fixture(scope="session")
+def fmu3(tmp_path_factory) -> Path:
+    """Path of the FMI 3.0 fixture FMU (built once per test session)."""
+    needs_gcc()
+    return build_fmu(3, tmp_path_factory.mktemp("runtime_fmi3"))
+
+
+class LogCollector:
+    """FMPy logger callback that keeps (status, category, message) triples."""
+
+    def __init__(self):
+        self.records: list[tuple[int, str, str]] = []
+
+    def fmi2(self, env, instance_name, status, category, message):
+        self.records.append((status, category.decode(), message.decode()))
+
+    def fmi3(self, env, status, category, message):
+        self.records.append((status, category.decode(), message.decode()))
+
+    def messages(self) -> list[str]:
+        return [m for _, _, m in self.records]
+
+    def text(self) -> str:
+        return "\n".join(self.messages())
+
+
+def fmi2_callbacks(collector: LogCollector):
+    """fmi2CallbackFunctions logging into ``collector`` (FMPy's varargs proxy applied).
+
+    Keep the returned object alive as long as the instance uses it.
+    """
+    from ctypes import byref
+
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+    from fmpy.logging import addLoggerProxy
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(collector.fmi2)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(byref(callbacks))
+    return callbacks

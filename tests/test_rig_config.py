@@ -138,6 +138,11 @@ def test_overrides_are_applied_before_validation(tmp_path):
     assert config.ports.pressure_port == "/dev/ttyACM0"  # None means "flag not given"
     with pytest.raises(ConfigError, match="unknown section"):
         load_config(path, {"limits.p_max": 1.5, "colour": "red"})
+    # A whole table is merged into the file's section, not substituted for it.
+    config = load_config(path, {"limits": {"p_max": 1.0}, "ports": {"tracker_port": "loop://"}})
+    assert config.limits.p_max == 1.0
+    assert config.ports == load_config(path, {"limits.p_max": 1.0, "ports.tracker_port": "loop://"}).ports
+    assert config.ports.pressure_port == "/dev/ttyACM0"
 
 
 def test_file_errors_are_config_errors(tmp_path):

@@ -161,14 +161,14 @@ def test_watchdog_vents_when_commands_stop_and_the_host_then_fails_safe(serve):
     link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.05)
     link.connect()
     link.start()
+    before = time.monotonic()  # the device hears the setpoint after this, and nothing more
     link.set_pressures((1.0, 0.5, 0.0))
-    stopped = time.monotonic()
     assert server.device.pressures == (1.0, 0.5, 0.0)
     assert wait_for(lambda: server.device.vented, timeout=1.0)
     # The device vented on its own after its 100 ms watchdog (the server polls every 1 ms).
     event = server.device.vent_events[-1]
     assert event.reason == VentReason.WATCHDOG
-    assert 0.1 <= event.t - stopped < 0.3
+    assert 0.1 <= event.t - before < 0.3
     with pytest.raises(PressureLinkError) as info:
         link.set_pressures((1.0, 0.5, 0.0))
     assert_safe_failure(info, link, "device vented on its own (reason WATCHDOG)", "device_vented")

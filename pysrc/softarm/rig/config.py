@@ -436,8 +436,9 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> Di
     data
         Nested ``{section: {key: value}}``.
     overrides
-        Flat ``{"section.key": value}`` (as from command-line flags); a value
-        of ``None`` means "not given" and is skipped.
+        Flat ``{"section.key": value}`` (as from command-line flags), or
+        ``{"section": {key: value}}`` merged into that section; a value of
+        ``None`` means "not given" and is skipped.
 
     Returns
     -------
@@ -451,7 +452,10 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> Di
             continue
         section, _, key = str(dotted).partition(".")
         if not key:
-            merged[section] = value
+            if isinstance(value, Mapping) and isinstance(merged.get(section), dict):
+                merged[section].update(value)  # a whole table: merge, keep the file's other keys
+            else:
+                merged[section] = copy.deepcopy(value)
             continue
         table = merged.setdefault(section, {})
         if isinstance(table, dict):

@@ -398,8 +398,11 @@ class PressureLink:
                             + " from {port!r}: the device stalled or the link is too slow; " + _HINT_WIRE
                             + " (and lower the USB adapter's latency timer)")
         state, *mbar = frame.fields
-        self.last_ack = Ack(frame.seq, DeviceState(state) if state in DeviceState._value2member_map_
-                            else DeviceState.TRIPPED, wire.mbar_to_bar(mbar))
+        try:
+            device_state = DeviceState(state)
+        except ValueError:
+            self._fail(f"ACK reports unknown device state {state}: check the firmware version")
+        self.last_ack = Ack(frame.seq, device_state, wire.mbar_to_bar(mbar))
         return self.last_ack
 
     def _check_set_ack(self, ack: Ack, mbar: Tuple[int, ...]) -> None:

@@ -213,11 +213,24 @@ def extract_asserts(flat_class: ast.Class) -> list[str]:
 _IDENTITY_OPERATORS = {"noEvent": 0, "smooth": 1}  # operator -> index of the kept argument
 
 
+def operator_name(node: ast.Expression) -> str:
+    """The operator or function name of an expression node.
+
+    pymoca stores built-in operators as strings but function calls such as
+    ``noEvent`` as a ComponentRef (after flattening).
+    """
+    op = node.operator
+    if isinstance(op, ast.ComponentRef):
+        names = _cref_names(op)
+        return ".".join(names)
+    return str(op)
+
+
 def _strip(node):
     if isinstance(node, list):
         return [_strip(item) for item in node]
-    if isinstance(node, ast.Expression) and node.operator in _IDENTITY_OPERATORS:
-        return _strip(node.operands[_IDENTITY_OPERATORS[node.operator]])
+    if isinstance(node, ast.Expression) and operator_name(node) in _IDENTITY_OPERATORS:
+        return _strip(node.operands[_IDENTITY_OPERATORS[operator_name(node)]])
     if isinstance(node, ast.Node):
         for key, value in node.__dict__.items():
             if key not in ("parent", "scope", "parent_instance") and isinstance(value, (ast.Node, list)):

@@ -13,6 +13,7 @@ from __future__ import annotations
 from pymoca import ast
 
 from .errors import ExportError
+from .pymoca_workarounds import operator_name
 
 _EVENT_OPERATORS = {"pre", "edge", "change", "sample", "reinit", "initial",
                     "terminal", "delay", "spatialDistribution", "cardinality",
@@ -59,7 +60,7 @@ class _Scanner:
                 self.expression(item, where, protected)
             return
         if isinstance(node, ast.Expression):
-            op = node.operator if isinstance(node.operator, str) else str(node.operator)
+            op = operator_name(node)
             if op == "noEvent" or (op == "smooth" and _smooth_order(node) >= 0):
                 protected = True
             elif op in _EVENT_OPERATORS:
@@ -123,7 +124,7 @@ def _text(node) -> str:
         return repr(node.value)
     if isinstance(node, ast.Expression):
         args = [_text(o) for o in node.operands]
-        op = str(node.operator)
+        op = operator_name(node)
         if len(args) == 2 and not op.isidentifier():
             return f"({args[0]} {op} {args[1]})"
         if len(args) == 1 and op == "-":

@@ -4,11 +4,14 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from softarm.rig.actuation import Actuation, ChamberGeometry, SlewRateLimiter
 from softarm.rig.config import load_config
+
+# No per-example deadline: shared CI machines stall at times.
+relaxed = settings(deadline=None)
 
 gains = st.floats(1e-4, 1e-1)
 p_maxes = st.floats(0.1, 2.5)
@@ -28,6 +31,7 @@ def perpendicular(geometry, pressures):
     return float(geometry.moment_vector(pressures) @ normal)
 
 
+@relaxed
 @given(geometries(), st.floats(-1e3, 1e3))
 def test_allocation_never_leaves_the_pressure_range(geometry, u):
     p = geometry.allocate(u)
@@ -35,6 +39,7 @@ def test_allocation_never_leaves_the_pressure_range(geometry, u):
     assert np.all(p >= 0.0) and np.all(p <= geometry.p_max)
 
 
+@relaxed
 @given(geometries(), st.floats(-1.0, 1.0))
 def test_feasible_moment_is_reproduced_in_the_plane(geometry, fraction):
     u = fraction * geometry.max_moment(fraction)
@@ -47,6 +52,7 @@ def test_feasible_moment_is_reproduced_in_the_plane(geometry, fraction):
     assert np.min(p - geometry.offsets) == pytest.approx(0.0, abs=1e-12)
 
 
+@relaxed
 @given(geometries(), st.floats(1.0001, 1e4), st.sampled_from([-1.0, 1.0]))
 def test_infeasible_moment_saturates_keeping_its_direction(geometry, factor, sign):
     u = sign * factor * geometry.max_moment(sign)
@@ -57,6 +63,7 @@ def test_infeasible_moment_saturates_keeping_its_direction(geometry, factor, sig
     assert np.max(p) == pytest.approx(geometry.p_max, abs=1e-12)
 
 
+@relaxed
 @given(geometries(), st.floats(-1.0, 1.0), st.floats(0.0, 1.0))
 def test_equal_extra_pressure_adds_no_moment(geometry, fraction, lift):
     p = geometry.allocate(fraction * geometry.max_moment(fraction))
@@ -124,6 +131,7 @@ def test_bad_geometry_lists_every_problem():
         ChamberGeometry(moment_gain=1e-3, p_max=2.0, chamber_angles_deg=(0, 90, 180))
 
 
+@relaxed
 @given(st.lists(st.lists(st.floats(0.0, 2.5), min_size=3, max_size=3), min_size=1, max_size=50),
        st.floats(0.1, 100.0), st.floats(1e-3, 0.05))
 def test_slew_rate_limit_bounds_every_step(targets, rate, dt):
@@ -174,6 +182,7 @@ def test_actuation_from_config_combines_allocation_and_slew(tmp_path):
         actuation.pressures(math.nan)
 
 
+@relaxed
 @given(st.lists(st.floats(-1.0, 1.0), min_size=1, max_size=40))
 def test_actuation_output_stays_in_range(moments):
     actuation = Actuation(ChamberGeometry(2e-3, 2.0, plane_angle_deg=17.0), slew_rate=50.0, dt=0.01)

@@ -9,6 +9,9 @@ from hypothesis import strategies as st
 from softarm.rig import pressure_protocol as wire
 from softarm.rig.pressure_protocol import Frame, FrameDecoder, FrameError, MessageType
 
+# No per-example deadline: shared CI machines stall at times.
+relaxed = settings(deadline=None)
+
 
 def crc_ccitt_false_bitwise(data: bytes) -> int:
     """Independent bit-by-bit CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF)."""
@@ -85,6 +88,7 @@ def test_documented_vectors(message_type, seq, fields, payload_hex, wire_hex):
     assert wire.decode_payload(bytes.fromhex(wire_hex)[:-1]) == Frame(message_type, seq, fields)
 
 
+@relaxed
 @given(frames())
 def test_round_trip(frame):
     data = wire.encode_frame(frame)
@@ -92,7 +96,7 @@ def test_round_trip(frame):
     assert wire.decode_payload(data[:-1]) == frame
 
 
-@settings(max_examples=50)
+@settings(relaxed, max_examples=50)
 @given(st.lists(frames(), min_size=1, max_size=20), st.binary(max_size=40), st.data())
 def test_stream_decoding_with_junk_and_any_chunking(frame_list, junk, data):
     # Junk terminated by a delimiter, then the frames, split at arbitrary points.

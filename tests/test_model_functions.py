@@ -164,8 +164,9 @@ def test_committed_fmu_holds_the_identified_values(fmi_version):
     # Expected: SPEC section 1 / paper section 4 identified values (spec_reference.PAPER),
     # read back from the committed FMU's modelDescription start values.
     path = plant_fmu(fmi_version)
-    if not path.is_file():
-        pytest.skip(f"committed plant FMU {path.name} (FMI {fmi_version}) is not there yet")
+    if fmi_version == 3 and not path.is_file():
+        # The FMI 3.0 plant is committed after the FMI 2.0 one; the FMI 2.0 plant must exist.
+        pytest.skip("the FMI 3.0 plant FMU is not committed yet")
     expected = PAPER
     actual = nominal_parameters(fmi_version)
     for name in ("L", "m", "g", "D", "alpha", "A", "beta", "gamma", "n"):

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from .errors import ExportError
 from .frontend import FlatModel, Variable
@@ -95,7 +96,25 @@ def _free_parameters(flat: FlatModel):
     return free, syms, exprs
 
 
-def _solve_system(flat, residuals, unknowns, names, what):
+def _check_regular(flat, jac, defaults, block_names, what):
+    """Refuse a linear block that is singular at the default parameter values.
+
+    Only blocks whose matrix depends on parameters alone can be checked
+    before run time; the others are checked by the runtime's NaN guards.
+    """
+    symbols = ca.symvar(jac)
+    if any(s.name() not in defaults for s in symbols):
+        return
+    values = ca.evalf(ca.substitute(jac, ca.vertcat(*symbols),
+                                    ca.DM([defaults[s.name()] for s in symbols]))) \
+        if symbols else ca.evalf(jac)
+    matrix = np.array(values, dtype=float)
+    if not np.all(np.isfinite(matrix)) or np.linalg.matrix_rank(matrix) < matrix.shape[0]:
+        raise ExportError(flat.name, f"singular linear system in the {what} for "
+                          f"{', '.join(block_names)} at the default parameter values")
+
+
+def _solve_system(flat, residuals, unknowns, names, what, defaults=None):
     """Sort ``residuals(unknowns) = 0`` block-triangularly and solve each linear block."""
     n = len(unknowns)
     if len(residuals) != n:
@@ -142,6 +161,7 @@ def _solve_system(flat, residuals, unknowns, names, what):
                 raise ExportError(flat.name, "nonlinear algebraic loop in the "
                                   f"{what} for {', '.join(names[c] for c in cols)} "
                                   "is not supported", eqs)
+            _check_regular(flat, jac, defaults or {}, [names[c] for c in cols], what)
             rest = ca.substitute(block_res, bv, ca.SX.zeros(bv.shape))
             solution = -rest / jac if len(cols) == 1 else ca.solve(jac, -rest)
             solved_syms += block_vars
@@ -213,7 +233,8 @@ def to_ode(flat: FlatModel) -> ExplicitOde:
         stray = [s.name() for s in ca.symvar(e) if not any(ca.is_equal(s, a) for a in allowed)]
         if stray:
             raise ExportError(flat.name, f"equation refers to unknown symbols {stray}", text)
-    solution = _solve_system(flat, residuals, unknowns, names, "model equations")
+    defaults = {v.name: float(v.value) for v in free}
+    solution = _solve_system(flat, residuals, unknowns, names, "model equations", defaults)
     xdot = _column(solution[d.name()] for d in ders)
     y = _column(solution[v.symbol.name()] if v.role == "algebraic" else v.symbol
                 for v in outputs)

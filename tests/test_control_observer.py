@@ -151,6 +151,9 @@ def test_reset_and_misuse():
     assert observer.zhat == 0.0 and observer.x3hat is None
     with pytest.raises(RuntimeError, match="estimate"):
         observer.advance(1e-3)
+    observer.estimate(0.1, 0.2)
+    with pytest.raises(RuntimeError, match="called twice"):
+        observer.estimate(0.1, 0.2)
     for bad in (dict(Lobs=0.0), dict(Lobs=-3.0), dict(dt=0.0), dict(dt=float("nan")),
                 dict(Lobs=float("inf"))):
         with pytest.raises(ValueError, match="must be finite and > 0"):

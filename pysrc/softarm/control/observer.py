@@ -99,11 +99,20 @@ class IIObserver:
 
     @property
     def x3hat(self) -> float:
-        """Observer state ``x3hat`` [rad] (None before the first measurement)."""
+        """Observer state ``x3hat`` [rad] (None before the first measurement).
+
+        After :meth:`advance` it holds the explicit part of the step to the next
+        sample; the end-point half is added with the next measurement.
+        """
         return self._x3hat
 
     def estimate(self, q: float, qd: float) -> float:
-        """Take the measurement at the start of a sample and return ``zhat`` there."""
+        """Take the measurement at the start of a sample and return ``zhat`` there.
+
+        Each measurement is taken once: call :meth:`advance` before the next one.
+        """
+        if self._pending is not None:
+            raise RuntimeError("estimate() called twice for one sample: call advance(u) first")
         self._terms(q, qd)
         self._pending = qd
         return self._zhat

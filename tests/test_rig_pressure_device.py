@@ -97,9 +97,26 @@ def test_receive_runs_the_watchdog_first():
     device = PressureDevice(watchdog_timeout=0.1)
     host = Host(device)
     host.arm(t=0.0)
-    # A late setpoint finds the device already tripped.
-    replies = host.send(MessageType.SET_PRESSURES, 100, 100, 100, t=0.5)
+    assert host.tick(0.05) == [] and host.tick(0.1) == []
+    # A setpoint arriving 160 ms after the last valid frame finds the device tripped.
+    replies = host.send(MessageType.SET_PRESSURES, 100, 100, 100, t=0.16)
     assert [f.type for f in replies] == [MessageType.STATUS, MessageType.NAK]
+    assert device.vented
+
+
+def test_a_late_caller_does_not_trip_on_bytes_that_waited_for_it():
+    # The emulator was descheduled for 0.5 s: the setpoint may have arrived on
+    # time, so it is served; the watchdog then counts from it.
+    device = PressureDevice(watchdog_timeout=0.1)
+    host = Host(device)
+    host.arm(t=0.0)
+    assert host.send(MessageType.SET_PRESSURES, 100, 100, 100, t=0.5)[0].type == MessageType.ACK
+    assert host.tick(0.55) == []
+    assert host.tick(0.601)[0].fields[:2] == (DeviceState.TRIPPED, VentReason.WATCHDOG)
+    # A late caller with nothing valid in the batch still trips.
+    host.send(MessageType.ARM, t=1.0)
+    replies = host.send(None, raw=b"\x13\x37\x00", t=1.5)
+    assert [f.type for f in replies] == [MessageType.NAK, MessageType.STATUS]
     assert device.vented
 
 

@@ -82,6 +82,7 @@ class PressureDevice:
         self._corrupt_in_row = 0
         self._hello_done = False
         self._last_valid: Optional[float] = None
+        self._last_poll: Optional[float] = None
         self._decoder = wire.FrameDecoder()
 
     @property
@@ -95,10 +96,20 @@ class PressureDevice:
         return not any(self.setpoints_mbar)
 
     def receive(self, data: bytes, now: float) -> bytes:
-        """Process bytes that arrived at time ``now`` [s]; return the bytes to send back."""
-        out = bytearray(self.tick(now))
+        """Process bytes that arrived at time ``now`` [s]; return the bytes to send back.
+
+        The watchdog runs first, so frames arriving after the timeout find the
+        device tripped. A caller that was itself late (more than the watchdog
+        timeout since its previous call, e.g. an emulator descheduled on a busy
+        machine) cannot tell when the bytes arrived: they then count as on
+        time, and the watchdog runs after them. Firmware timestamps bytes in
+        its receive interrupt and has no such case.
+        """
+        caller_late = self._last_poll is not None and now - self._last_poll > self.watchdog_timeout
+        self._last_poll = now
         if self.faults.stalled:
-            return bytes(out)
+            return b""
+        out = bytearray() if caller_late else bytearray(self._watchdog(now))
         frames, outcomes = self._decoder.feed_with_errors(data)
         good = iter(frames)
         for outcome in outcomes:
@@ -106,11 +117,23 @@ class PressureDevice:
                 out += self._handle(next(good), now)
             else:
                 out += self._corrupt(now)
+        if caller_late:
+            out += self._watchdog(now)
         return bytes(out)
 
     def tick(self, now: float) -> bytes:
-        """Run the watchdog at time ``now`` [s]; return an unsolicited STATUS if it tripped."""
-        if self.faults.stalled or self.state != DeviceState.ARMED or self._last_valid is None:
+        """Run the watchdog at time ``now`` [s]; return an unsolicited STATUS if it tripped.
+
+        Call it whenever no bytes arrived (the emulator polls every
+        millisecond or so).
+        """
+        self._last_poll = now
+        if self.faults.stalled:
+            return b""
+        return self._watchdog(now)
+
+    def _watchdog(self, now: float) -> bytes:
+        if self.state != DeviceState.ARMED or self._last_valid is None:
             return b""
         if now - self._last_valid > self.watchdog_timeout:
             self._vent(now, VentReason.WATCHDOG, DeviceState.TRIPPED)

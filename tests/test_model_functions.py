@@ -5,6 +5,8 @@ import zipfile
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import spec_reference as sr
 from softarm.model import FMU_PARAMETER_NAMES, PlantParameters, nominal_parameters
@@ -173,3 +175,24 @@ def test_committed_fmu_holds_the_identified_values(fmi_version):
         assert getattr(actual, name) == pytest.approx(getattr(expected, name), rel=1e-12), name
     assert actual.k == pytest.approx(expected.k, rel=1e-12)
     assert actual.symmetric_stiffness is True
+
+
+def test_nominal_parameters_without_fmu_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setenv("SOFTARM_FMU_DIR", str(tmp_path))
+    with pytest.raises(FileNotFoundError, match="plant FMU not found: .*fmi2"):
+        nominal_parameters()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-1.5, 1.5))
+def test_parities(q):
+    # From the SPEC's formulas: M and (symmetric) K are even in q, G and dM/dq odd; the tip
+    # position p_x = L(1-cos q)/q is odd, so Jx is even; p_y = L sin q/q is even, so Jy is odd.
+    assert PAPER.mass(-q) == PAPER.mass(q)
+    assert PAPER.stiffness(-q) == PAPER.stiffness(q)
+    assert PAPER.gravity(-q) == -PAPER.gravity(q)
+    assert PAPER.mass_dq(-q) == -PAPER.mass_dq(q)
+    jx, jy = PAPER.tip_jacobian(q)
+    jx_neg, jy_neg = PAPER.tip_jacobian(-q)
+    assert jx_neg == pytest.approx(jx, rel=1e-12, abs=1e-18)
+    assert jy_neg == pytest.approx(-jy, rel=1e-12, abs=1e-18)

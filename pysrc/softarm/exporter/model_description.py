@@ -141,12 +141,16 @@ def model_description(ode: ExplicitOde, variables: list[FmuVariable], model_iden
     experiment = _experiment(ode)
     if experiment is not None:
         root.append(experiment)
-    _vendor_annotation(root, ode, fmi_version)
+    # Element order is fixed by the schemas: FMI 2 puts VendorAnnotations
+    # before ModelVariables, FMI 3 puts Annotations last.
     if fmi_version == 2:
+        _vendor_annotation(root, ode, fmi_version)
         _variables_fmi2(root, variables)
     else:
         _variables_fmi3(root, variables)
     _structure(root, ode, variables, fmi_version)
+    if fmi_version == 3:
+        _vendor_annotation(root, ode, fmi_version)
     ET.indent(root, space="  ")
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
 

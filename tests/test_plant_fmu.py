@@ -12,6 +12,10 @@ from softarm.plants.base import Plant, PlantError
 from softarm.plants.fmu import FmuError, FmuPlant, PlantConfigError
 
 
+DIVERGING = {"k[1]": -10.0, "symmetricStiffness": False}
+"""Overrides that make the plant blow up in finite time (FMU error mid-run)."""
+
+
 def committed_fmu(version):
     path = plant_fmu(version)
     if not path.is_file():
@@ -108,6 +112,14 @@ def test_bad_overrides_list_every_problem_and_the_valid_names():
         assert needle in text
 
 
+def test_parameter_rejected_by_the_fmu_is_a_start_error():
+    from softarm.plants.fmu import FmuStartError
+
+    with FmuPlant(committed_fmu(2), parameters={"D": -1.0}) as plant:
+        with pytest.raises(FmuStartError, match="D must be > 0"):
+            plant.start()
+
+
 def test_missing_and_corrupt_fmu(tmp_path):
     with pytest.raises(FmuError, match="not found"):
         FmuPlant(tmp_path / "none.fmu")
@@ -117,10 +129,11 @@ def test_missing_and_corrupt_fmu(tmp_path):
         FmuPlant(bad)
 
 
-def test_failure_names_time_and_frees_instance(fmu_path):
-    # Negative damping D = -1e-3 N m s/rad makes the plant diverge at a rate of
-    # |D|/M(0) ~ 1e3 1/s: the FMU fails (NaN or solver error) well within 1 s.
-    with FmuPlant(fmu_path, parameters={"D": -1e-3}) as plant:
+def test_failure_names_time_and_frees_instance(fmu_path, capsys):
+    # k0 = -10 N m/rad with the literal (non-symmetric) polynomial: the elastic
+    # moment pushes q away ever faster (finite-time blow-up, K ~ q^5 for q < 0),
+    # so the FMU's solver fails well within 1 s.
+    with FmuPlant(fmu_path, parameters=DIVERGING) as plant:
         plant.start()
         with pytest.raises(PlantError) as info:
             for _ in range(10000):
@@ -129,6 +142,8 @@ def test_failure_names_time_and_frees_instance(fmu_path):
         assert 0 < info.value.t < 1.0
         assert f"t = {info.value.t:.6g} s" in str(info.value)
         assert plant._fmu is None  # freed
+        assert "[ERROR]" in str(info.value)  # the FMU's own message is included
+        assert not capsys.readouterr().out  # FMU messages are collected, not printed
         plant.stop()
         plant.stop()  # safe twice
         with pytest.raises(PlantError, match="before start"):

@@ -74,6 +74,7 @@ BAD_INPUTS = [
     (["--controller", "observer", "--reference", "step", "--frequency", "2"], "sine reference only"),
     (["--controller", "observer", "--reference", "sine", "--duration", "x"], "invalid float value"),
     (["--controller", "observer", "--reference", "sine", "--fmu", "missing.fmu"], "FMU not found"),
+    (["--controller", "observer", "--reference", "sine", "--plant", "D=-1"], "D must be > 0"),
 ]
 
 
@@ -97,8 +98,9 @@ def test_corrupt_fmu_subprocess_no_traceback(tmp_path):
 
 
 def test_plant_failure_mid_run_writes_partial_results(tmp_path):
-    # Negative damping makes the plant diverge within ~0.1 s (see test_plant_fmu.py).
-    done = run_script("--controller", "observer", "--reference", "sine", "--plant", "D=-1e-3",
+    # A negative, non-symmetric stiffness makes the plant blow up (see test_plant_fmu.py).
+    done = run_script("--controller", "observer", "--reference", "sine", "--plant", "k[1]=-10",
+                      "--plant", "symmetricStiffness=false",
                       "--out", "r", "--json", "--no-plots", cwd=tmp_path)
     assert done.returncode == 1 and "Traceback" not in done.stderr
     summary = json.loads(done.stdout)

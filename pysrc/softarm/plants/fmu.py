@@ -28,6 +28,7 @@ _INTEGER_TYPES = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt3
 _TRUE = ("true", "1", "yes", "on")
 _FALSE = ("false", "0", "no", "off")
 _new_sample = tuple.__new__
+MAX_MESSAGES = 100
 
 
 class FmuError(ValueError):
@@ -148,6 +149,9 @@ class FmuPlant:
         self.unzip_dir = fmpy.extract(str(self.fmu_path))
         self._cleanup = weakref.finalize(self, shutil.rmtree, self.unzip_dir, True)
         self._fmu = None
+        self._errored = False
+        self.messages: List[str] = []
+        """The FMU's latest log messages (at most ``MAX_MESSAGES``)."""
 
     # -- configuration -------------------------------------------------
 
@@ -212,6 +216,8 @@ class FmuPlant:
         from fmpy import fmi2, fmi3
 
         self.stop()
+        self.messages.clear()
+        self._errored = False
         md = self.model_description
         common = dict(guid=md.guid, unzipDirectory=self.unzip_dir,
                       modelIdentifier=md.coSimulation.modelIdentifier,
@@ -221,7 +227,7 @@ class FmuPlant:
             if self.fmi_version == 2:
                 fmu = fmi2.FMU2Slave(**common)
                 self._fmu = fmu
-                fmu.instantiate()
+                fmu.instantiate(callbacks=self._fmi2_callbacks())
                 fmu.setupExperiment(startTime=self._t0)
                 self._set_parameters(fmu)
                 fmu.setReal(self._vr_in, [self.inputs[n] for n in INPUTS])
@@ -230,15 +236,16 @@ class FmuPlant:
             else:
                 fmu = fmi3.FMU3Slave(**common)
                 self._fmu = fmu
-                fmu.instantiate()
+                fmu.instantiate(logMessage=self._log_fmi3)
                 self._set_parameters(fmu)
                 fmu.setFloat64(self._vr_in, [self.inputs[n] for n in INPUTS])
                 fmu.enterInitializationMode(startTime=self._t0)
                 fmu.exitInitializationMode()
         except Exception as exc:
+            self._errored = True
             self.stop()
-            raise FmuStartError(f"FMU {self.fmu_path.name} failed to load or initialise: {exc}",
-                                self._t0) from None
+            raise FmuStartError(f"FMU {self.fmu_path.name} failed to load or initialise: {exc}"
+                                + self._last_errors(), self._t0) from None
         self._bind_fast_path(fmu)
         return self._first
 
@@ -336,8 +343,42 @@ class FmuPlant:
 
     def _fail(self, message: str):
         t = self._t
+        self._errored = True
         self.stop()
-        raise PlantError(f"FMU {self.fmu_path.name}: {message}", t)
+        raise PlantError(f"FMU {self.fmu_path.name}: {message}{self._last_errors()}", t)
+
+    # -- FMU log messages -----------------------------------------------
+    # Collected, not printed: stdout may carry a JSON summary, and the
+    # errors belong in the PlantError's message.
+
+    def _record(self, status: int, message: bytes) -> None:
+        label = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")[status] if 0 <= status < 6 else str(status)
+        self.messages.append(f"[{label}] {message.decode('utf-8', 'replace') if message else ''}")
+        del self.messages[:-MAX_MESSAGES]
+
+    def _fmi2_callbacks(self):
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.logging import addLoggerProxy
+
+        callbacks = fmi2CallbackFunctions()
+        # Kept on self: ctypes callbacks must outlive the instance.
+        self._logger = fmi2CallbackLoggerTYPE(
+            lambda component, instance, status, category, message: self._record(status, message))
+        callbacks.logger = self._logger
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(ctypes.byref(callbacks))  # formats the variadic C message
+        self._callbacks = callbacks
+        return callbacks
+
+    def _log_fmi3(self, environment, status, category, message) -> None:
+        self._record(status, message)
+
+    def _last_errors(self) -> str:
+        errors = [m for m in self.messages if m.startswith(("[ERROR]", "[FATAL]"))]
+        return f" ({'; '.join(errors[-3:])})" if errors else ""
 
     def extra_values(self) -> Tuple[float, ...]:
         """No extra columns for the FMU plant."""
@@ -351,10 +392,11 @@ class FmuPlant:
         self.__dict__.pop("advance", None)
         if fmu is None:
             return
-        try:
-            fmu.terminate()
-        except Exception:
-            pass  # a failed FMU may refuse terminate; freeing is what matters
+        if not self._errored:  # after an error FMI allows only freeInstance
+            try:
+                fmu.terminate()
+            except Exception:
+                pass  # freeing is what matters
         try:
             fmu.freeInstance()
         except Exception:

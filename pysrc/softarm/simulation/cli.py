@@ -72,7 +72,7 @@ def summary(result, scenario: Scenario, files: dict) -> dict:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run ``cosimulate.py`` with ``argv``; return the exit code."""
-    from softarm.plants.fmu import FmuError, FmuStartError
+    from softarm.plants.fmu import FmuError
 
     args = build_parser().parse_args(argv)
     try:
@@ -88,8 +88,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return fail(PROG, exc)
     except ValueError as exc:  # e.g. an FMU without the plant's parameters
         return fail(PROG, exc)
-    if isinstance(result.fault, FmuStartError):
-        return fail(PROG, result.fault)
     if args.json:
         print(json.dumps(finite_or_none(summary(result, scenario, files)), allow_nan=False, default=str))
     if result.completed:

@@ -193,7 +193,15 @@ def run_scenario(scenario: Scenario, out_dir=None, plots: bool = True, stream: b
     -------
     (RunResult, dict, dict)
         The result, the metadata, and the files written (empty without ``out_dir``).
+
+    Raises
+    ------
+    ScenarioError
+        Bad settings (see :func:`build`), or the FMU refused to initialise
+        (nothing is written then).
     """
+    from softarm.plants.fmu import FmuStartError
+
     plant, controller, reference = build(scenario, plant_factory)
     try:
         recorder = None
@@ -205,6 +213,11 @@ def run_scenario(scenario: Scenario, out_dir=None, plots: bool = True, stream: b
                 recorder = Recorder(BASE_COLUMNS + tuple(plant.extra_columns), stream_path=live,
                                     flush_rows=1000, flush_interval_s=0.1)
         result: RunResult = run_loop(plant, controller, reference, scenario.duration, recorder=recorder)
+        if isinstance(result.fault, FmuStartError):
+            # Nothing was simulated: the FMU rejected the set-up (bad input).
+            if live is not None:
+                live.unlink(missing_ok=True)
+            raise ScenarioError([str(result.fault)])
         meta = run_metadata(result, plant=plant, controller=controller, reference=reference,
                             duration=scenario.duration,
                             extra={"scenario": scenario.describe(), **(extra_metadata or {})})

@@ -121,3 +121,127 @@ def fmi2_callbacks(collector: LogCollector):
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
     addLoggerProxy(byref(callbacks))
     return callbacks
+
+
+# ---- driving the fixture through FMPy ----
+
+INTEGER_NAMES = {"gain", "solver.method", "solver.maxSteps"}
+BOOLEAN_NAMES = {"enableInput"}
+DEFAULTS = {"m": 1.0, "k": 4.0, "c": 0.4, "s0": 1.0, "v0": 0.0, "d": 0.5, "enableInput": True,
+            "gain": 2, "F": 0.0}
+_UNZIPPED: dict[Path, str] = {}
+
+
+def unzipped(fmu: Path) -> str:
+    """Extract an FMU once per session (FMPy loads the binary from there)."""
+    from fmpy import extract
+
+    if fmu not in _UNZIPPED:
+        _UNZIPPED[fmu] = extract(str(fmu), str(fmu.with_suffix("")))
+    return _UNZIPPED[fmu]
+
+
+def fmi_version_of(fmu: Path) -> int:
+    return 3 if fmu.name.endswith("_fmi3.fmu") else 2
+
+
+def instantiate(fmu: Path, kind: str = "cs", log: LogCollector | None = None,
+                logging_on: bool = False, event_mode_used: bool = False,
+                instance_name: str = "fixture", guid: str = TOKEN):
+    """An instantiated (not yet initialized) FMPy object for the fixture.
+
+    ``kind`` is ``"cs"`` or ``"me"``; messages go to ``log`` if given.
+    """
+    from fmpy.fmi2 import FMU2Model, FMU2Slave
+    from fmpy.fmi3 import FMU3Model, FMU3Slave
+
+    version = fmi_version_of(fmu)
+    classes = {(2, "cs"): FMU2Slave, (2, "me"): FMU2Model,
+               (3, "cs"): FMU3Slave, (3, "me"): FMU3Model}
+    inst = classes[(version, kind)](guid=guid, unzipDirectory=unzipped(fmu),
+                                    modelIdentifier=MODEL_IDENTIFIER,
+                                    instanceName=instance_name)
+    inst.fmi_version = version
+    inst.log = log
+    if version == 2:
+        inst.kept_callbacks = fmi2_callbacks(log) if log else None
+        inst.instantiate(callbacks=inst.kept_callbacks, loggingOn=logging_on)
+    elif kind == "cs":
+        inst.instantiate(loggingOn=logging_on, eventModeUsed=event_mode_used,
+                         logMessage=log.fmi3 if log else None)
+    else:
+        inst.instantiate(loggingOn=logging_on, logMessage=log.fmi3 if log else None)
+    return inst
+
+
+def set_values(inst, values: dict) -> None:
+    """Set fixture variables by name, with the FMI type each one has."""
+    for name, value in values.items():
+        vr = [VR[name]]
+        if name in INTEGER_NAMES:
+            (inst.setInteger if inst.fmi_version == 2 else inst.setInt32)(vr, [int(value)])
+        elif name in BOOLEAN_NAMES:
+            inst.setBoolean(vr, [bool(value)])
+        else:
+            (inst.setReal if inst.fmi_version == 2 else inst.setFloat64)(vr, [float(value)])
+
+
+def get_real(inst, *names: str) -> list[float]:
+    getter = inst.getReal if inst.fmi_version == 2 else inst.getFloat64
+    return getter([VR[n] for n in names])
+
+
+def initialize(inst, values: dict | None = None, start_time: float = 0.0,
+               stop_time: float | None = None) -> None:
+    """Set ``values`` (parameters, inputs, solver settings), then initialize."""
+    if inst.fmi_version == 2:
+        inst.setupExperiment(startTime=start_time, stopTime=stop_time)
+        set_values(inst, values or {})
+        inst.enterInitializationMode()
+    else:
+        set_values(inst, values or {})
+        inst.enterInitializationMode(startTime=start_time, stopTime=stop_time)
+    inst.exitInitializationMode()
+
+
+def do_step(inst, t: float, h: float) -> None:
+    inst.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+
+
+def run_cs(inst, t_end: float, h: float, t0: float = 0.0, outputs=("s", "v", "w")):
+    """Step an initialized CS instance from t0 to t_end; rows of (t, *outputs)."""
+    import numpy as np
+
+    n = int(round((t_end - t0) / h))
+    rows = [(t0, *get_real(inst, *outputs))]
+    for i in range(n):
+        t = t0 + i * h
+        do_step(inst, t, h)
+        rows.append((t0 + (i + 1) * h, *get_real(inst, *outputs)))
+    return np.array(rows)
+
+
+def oscillator_exact(t, m=1.0, k=4.0, c=0.4, s0=1.0, v0=0.0, F=0.0, gain=2, enableInput=True,
+                     t0=0.0, **_):
+    """Closed-form s(t), v(t), w(t) of the fixture for a constant input F.
+
+    Underdamped case of m s'' + c s' + k s = G F (G = gain if enabled, else 0);
+    w' = t gives w = (t^2 - t0^2) / 2.
+    """
+    import numpy as np
+
+    t = np.asarray(t, dtype=float)
+    g = gain if enableInput else 0
+    s_eq = g * F / k
+    w0 = np.sqrt(k / m)
+    zeta = c / (2.0 * np.sqrt(k * m))
+    wd = w0 * np.sqrt(1.0 - zeta**2)
+    a = s0 - s_eq
+    b = (v0 + zeta * w0 * a) / wd
+    tau = t - t0
+    decay = np.exp(-zeta * w0 * tau)
+    cos, sin = np.cos(wd * tau), np.sin(wd * tau)
+    s = s_eq + decay * (a * cos + b * sin)
+    v = decay * ((-zeta * w0 * a + wd * b) * cos + (-zeta * w0 * b - wd * a) * sin)
+    w = 0.5 * (t**2 - t0**2)
+    return s, v, w

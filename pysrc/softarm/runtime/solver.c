@@ -9,6 +9,7 @@
 
 #include <float.h>
 #include <math.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -39,8 +40,17 @@ void solver_init(Solver *solver, int n, double *work) {
     solver_reset_memory(solver);
 }
 
-static int fail(Solver *solver, const char *what, double t, double detail) {
-    snprintf(solver->message, sizeof solver->message, what, t, detail);
+static int fail(Solver *solver, const char *format, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+
+static int fail(Solver *solver, const char *format, ...) {
+    va_list args;
+    va_start(args, format);
+    vsnprintf(solver->message, sizeof solver->message, format, args);
+    va_end(args);
     return SOLVER_FAILED;
 }
 
@@ -162,6 +172,8 @@ static int dopri5_advance(Solver *s, const SolverOptions *o, SolverRhs f, void *
         memcpy(k[0], xdot_start, sizeof(double) * (size_t)n);
     else if (call_rhs(s, f, ctx, t, x, k[0]))
         return SOLVER_FAILED;
+    if (!all_finite(n, k[0]))
+        return fail(s, "the derivatives are not finite at t = %.17g", t);
 
     if (!(h > 0.0)) {
         if (o->h_init > 0.0)
@@ -179,9 +191,9 @@ static int dopri5_advance(Solver *s, const SolverOptions *o, SolverRhs f, void *
             return fail(s, "maximum number of internal steps reached at t = %.17g (solver.maxSteps = %.0f)",
                         t, o->max_steps);
         if (h < o->h_min || t + h == t)
-            return fail(s, nonfinite ? "step size underflow at t = %.17g (h = %g; the derivatives are not finite)"
-                                     : "step size underflow at t = %.17g (h = %g below solver.hMin)",
-                        t, h);
+            return fail(s, "step size underflow at t = %.17g (h = %g%s)", t, h,
+                        nonfinite ? "; the derivatives are not finite along the step"
+                                  : " below solver.hMin or the time resolution");
         if (t + STRETCH * h_step >= t_end) {
             h_step = t_end - t;
             last = 1;

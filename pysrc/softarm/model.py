@@ -235,7 +235,10 @@ class PlantParameters:
         return jx, jy
 
     def bouc_wen_bound(self) -> float:
-        """``(A/(beta+gamma))^(1/n)`` [rad]: ``|z|`` stays below it if it starts there (needs beta > |gamma|)."""
+        """``(A/(beta+gamma))^(1/n)`` [rad]: ``|z|`` stays below it if it starts there.
+
+        Infinite when ``beta + gamma <= 0`` or ``A <= 0`` (no such bound).
+        """
         if self.beta + self.gamma <= 0.0 or self.A <= 0.0:
             return math.inf
         return (self.A / (self.beta + self.gamma)) ** (1.0 / self.n)

@@ -134,7 +134,10 @@ class IIObserver:
     # ObserverBasedController calls _terms and _advance directly: it needs
     # the same model terms, so the model is evaluated once per sample.
     def _terms(self, q, qd):
-        """Take a measurement, set ``zhat``; return ``(M, K, known)``, ``known = alpha*K*q + (C+D)*qd + G``."""
+        """Take a measurement and set ``zhat``.
+
+        Returns ``(M, K, known)`` with ``known = alpha*K*q + (C+D)*qd + G``.
+        """
         a0, a2, a4, da2, da4, b1, b3, b5, k0, k1, k2, k3, k4, k5, sym, D, alpha, A = self._constants
         gain = self._gain
         q2 = q * q

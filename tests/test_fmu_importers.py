@@ -2,14 +2,12 @@
 rebuild of the binary from the FMU's own sources."""
 
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from fmu_harness.cosim import model_description, require_fmu, simulate, sine, unzipped
+from fmu_harness.cosim import binary, model_description, require_fmu, simulate, sine, unzipped
 
-IDENTIFIER = "SoftArm_Plant"
 NS = 1_000_000_000  # libcosim counts time in nanoseconds
 
 
@@ -58,7 +56,7 @@ def test_rebuild_from_the_fmu_sources_gives_the_same_trajectory(version, tmp_pat
     shutil.rmtree(folder / "binaries")
     (tmp_path / "build").mkdir()
     build_platform_binary(str(folder.resolve()), build_dir=str((tmp_path / "build").resolve()))
-    rebuilt = folder / "binaries" / "linux64" / f"{IDENTIFIER}.so"
+    rebuilt = binary(version, "linux", folder)
     assert rebuilt.is_file()
     u = sine(1.5e-3, 0.5)
     committed = simulate(version, 5.0, 1e-2, inputs={"u": u})

@@ -10,12 +10,11 @@ import pytest
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-from fmu_harness.cosim import CoSim, model_description, require_fmu, sine, unzipped
+from fmu_harness.cosim import CoSim, binary, model_description, sine, unzipped
 
 VERSIONS = [2, 3]
 HARNESS_DIR = Path(__file__).resolve().parent / "fmu_harness"
 FMPY_HEADERS = Path(__import__("fmpy").__file__).parent / "c-code"
-IDENTIFIER = "SoftArm_Plant"
 
 
 def rss_bytes():
@@ -82,7 +81,7 @@ def test_valgrind_memcheck_clean(tmp_path):
     if shutil.which("valgrind") is None:
         pytest.skip("valgrind is not installed")
     exe = build_harness(tmp_path, "gcc")
-    library = Path(unzipped(2), "binaries", "linux64", f"{IDENTIFIER}.so")
+    library = binary(2, "linux", unzipped(2))
     run = subprocess.run(["valgrind", "--error-exitcode=99", "--leak-check=full",
                           "--errors-for-leak-kinds=definite,indirect",
                           "--show-leak-kinds=definite,indirect", str(exe)]
@@ -96,7 +95,7 @@ def test_valgrind_memcheck_clean(tmp_path):
 def test_harness_trajectory_agrees_with_fmpy(tmp_path):
     """The C harness (direct calls) and FMPy see the same numbers."""
     exe = build_harness(tmp_path, "gcc")
-    library = Path(unzipped(2), "binaries", "linux64", f"{IDENTIFIER}.so")
+    library = binary(2, "linux", unzipped(2))
     run = subprocess.run([str(exe)] + harness_args(2, library) + ["1"], capture_output=True,
                          text=True, timeout=60)
     assert run.returncode == 0, run.stdout + run.stderr
@@ -122,7 +121,7 @@ def test_win64_dll_runs_under_wine(tmp_path):
     if wine is None:
         pytest.skip("wine64 is not installed (bonus check)")
     exe = build_harness(tmp_path, "x86_64-w64-mingw32-gcc", ".exe")
-    dll = Path(unzipped(2), "binaries", "win64", f"{IDENTIFIER}.dll")
+    dll = binary(2, "windows", unzipped(2))
     args = harness_args(2, dll)
     args[2] = "file:///resources"
     run = subprocess.run([wine, str(exe)] + args + ["1"], capture_output=True, text=True,

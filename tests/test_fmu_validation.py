@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pytest
 from fmpy.fmi2 import FMU2Model, FMU2Slave
-from fmpy.fmi3 import FMU3Model, FMU3Slave, FMU3ScheduledExecution
+from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
 
 import spec_reference as spec
-from fmu_harness.cosim import model_description, require_fmu, unzipped
+from fmu_harness.cosim import binary, model_description, require_fmu, unzipped
 
 VERSIONS = [2, 3]
 IDENTIFIER = "SoftArm_Plant"
@@ -42,8 +42,8 @@ def test_fmpy_validation_finds_no_problems(version):
 @pytest.mark.parametrize("version", VERSIONS)
 def test_fmu_contents(version):
     names = set(zipfile.ZipFile(require_fmu(version)).namelist())
-    expected = {"modelDescription.xml", f"binaries/linux64/{IDENTIFIER}.so",
-                f"binaries/win64/{IDENTIFIER}.dll", "documentation/index.html"}
+    expected = {"modelDescription.xml", binary(version, "linux"), binary(version, "windows"),
+                "documentation/index.html"}
     if version == 3:
         expected.add("sources/buildDescription.xml")
     assert expected <= names
@@ -149,11 +149,11 @@ def so_exports(path):
 @pytest.mark.parametrize("version", VERSIONS)
 def test_win64_dll_exports_every_promised_function(version):
     folder = Path(unzipped(version))
-    exported = dll_exports(folder / "binaries" / "win64" / f"{IDENTIFIER}.dll")
+    exported = dll_exports(binary(version, "windows", folder))
     missing = sorted(promised_functions(version) - exported)
     assert missing == []
     # And the same FMI functions as the Linux binary, no more, no fewer.
-    linux = {n for n in so_exports(folder / "binaries" / "linux64" / f"{IDENTIFIER}.so")
+    linux = {n for n in so_exports(binary(version, "linux", folder))
              if n.startswith(f"fmi{version}")}
     assert exported == linux
 
@@ -161,8 +161,7 @@ def test_win64_dll_exports_every_promised_function(version):
 @pytest.mark.parametrize("version", VERSIONS)
 def test_win64_dll_imports_only_system_libraries(version):
     objdump = shutil.which("x86_64-w64-mingw32-objdump") or shutil.which("objdump")
-    text = subprocess.run([objdump, "-p", str(Path(unzipped(version)) / "binaries" / "win64"
-                                             / f"{IDENTIFIER}.dll")],
+    text = subprocess.run([objdump, "-p", str(binary(version, "windows", unzipped(version)))],
                           check=True, capture_output=True, text=True).stdout
     dlls = {d.lower() for d in re.findall(r"DLL Name:\s*(\S+)", text)}
     # A DLL that needs the mingw runtime (libgcc_s, libwinpthread) would not

@@ -10,7 +10,6 @@ units on every parameter).
 import math
 import re
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -9,6 +9,7 @@ import functools
 import math
 import shutil
 import tempfile
+from pathlib import Path
 from ctypes import byref
 
 import numpy as np
@@ -21,7 +22,7 @@ from fmpy.fmi3 import FMU3Slave
 from softarm.paths import plant_fmu
 
 __all__ = ["FMICallException", "CoSim", "require_fmu", "unzipped", "model_description",
-           "simulate", "OUTPUTS"]
+           "simulate", "binary", "OUTPUTS"]
 
 OUTPUTS = ("q", "qd", "z")
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
@@ -32,6 +33,19 @@ def require_fmu(version):
     path = plant_fmu(version)
     assert path.is_file(), f"committed FMU missing: {path} (build it with scripts/build_fmus.py)"
     return path
+
+
+# Binary folders: FMI 2 platform names, FMI 3 platform tuples.
+PLATFORM_DIRS = {(2, "linux"): "linux64", (2, "windows"): "win64",
+                 (3, "linux"): "x86_64-linux", (3, "windows"): "x86_64-windows"}
+
+
+def binary(version, system, root=None):
+    """Relative path (or path under ``root``) of the FMU's binary for ``system``."""
+    identifier = model_description(version).coSimulation.modelIdentifier
+    suffix = ".so" if system == "linux" else ".dll"
+    rel = f"binaries/{PLATFORM_DIRS[version, system]}/{identifier}{suffix}"
+    return rel if root is None else Path(root, rel)
 
 
 _TEMP_DIRS = []

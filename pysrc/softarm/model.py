@@ -235,7 +235,7 @@ class PlantParameters:
         return jx, jy
 
     def bouc_wen_bound(self) -> float:
-        """``(A/(beta+gamma))^(1/n)`` [rad]: ``|z|`` stays below it if it starts there.
+        """``(A/(beta+gamma))^(1/n)`` [rad]: for beta > gamma, ``|z|`` stays below it if it starts there.
 
         Infinite when ``beta + gamma <= 0`` or ``A <= 0`` (no such bound).
         """

@@ -220,7 +220,8 @@ def test_frames_reported_missing_or_out_of_volume(status, fault_type):
 def test_pressure_link_error_is_classified_and_marked_unconfirmed():
     plant, log, link, _, _ = make_plant()
     plant.start()
-    link.fail_next_set = PressureLinkError("pressure link 'x': no ACK within 0.005 s for request 7")
+    link.fail_next_set = PressureLinkError("pressure link 'x': no ACK within 0.005 s for request 7",
+                                           "timeout")
     with pytest.raises(safety.HeartbeatAck) as raised:
         plant.apply(1e-4)
     fault = raised.value
@@ -230,14 +231,15 @@ def test_pressure_link_error_is_classified_and_marked_unconfirmed():
     assert isinstance(fault.__cause__, PressureLinkError)
 
 
-@pytest.mark.parametrize("message, fault_type", [
-    ("write failed ([Errno 5] Input/output error): the port vanished?", safety.PortVanished),
-    ("no ACK within 0.005 s for request 3", safety.HeartbeatAck),
-    ("device vented on its own (reason WATCHDOG)", safety.HeartbeatAck),
-    ("corrupt frame from the device (bad CRC)", safety.SerialError),
+@pytest.mark.parametrize("kind, fault_type", [
+    ("vanished", safety.PortVanished), ("open", safety.PortVanished),
+    ("timeout", safety.HeartbeatAck), ("device_vented", safety.HeartbeatAck),
+    ("corrupt", safety.SerialError), ("nak", safety.SerialError), ("protocol", safety.SerialError),
+    ("setpoint", safety.NonFinite),
 ])
-def test_link_error_classification(message, fault_type):
-    assert type(classify_link_error(PressureLinkError(message), 1.0)) is fault_type
+def test_link_error_classification(kind, fault_type):
+    # Mapping documented in softarm.rig.plant._LINK_FAULTS (kinds from PressureLinkError).
+    assert type(classify_link_error(PressureLinkError("x", kind), 1.0)) is fault_type
 
 
 def test_signal_vents_before_the_next_tick():

@@ -376,6 +376,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="which committed plant FMU runs the physics (default emulator.fmi_version)")
     parser.add_argument("--physics-step", type=float, default=1e-3, metavar="S",
                         help="FMU communication step [s] (default 0.001)")
+    parser.add_argument("--realtime", action="store_true",
+                        help="serve under SCHED_FIFO (needs root or CAP_SYS_NICE; warns otherwise)")
     parser.add_argument("--events", metavar="PATH",
                         help="append every event (faults injected, vents and why) to PATH as JSON lines")
     faults = parser.add_argument_group("fault injection (times in s after the emulator starts serving)")
@@ -432,6 +434,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except (ConfigError, ValueError, OSError) as exc:
         print(f"rig_emulator: error: {exc}", file=sys.stderr)
         return 2
+    if args.realtime:
+        from softarm.rig.realtime import enable_realtime
+
+        why_not = enable_realtime()
+        if why_not:
+            print(f"rig_emulator: warning: --realtime: {why_not}", file=sys.stderr)
     stop = threading.Event()
 
     def request_stop(signum, frame):

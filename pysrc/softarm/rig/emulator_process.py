@@ -49,8 +49,10 @@ class EmulatorProcess:
     def start(self) -> EmulatorPorts:
         """Start the child and return its ports (raises :class:`EmulatorError`)."""
         command = [sys.executable, "-m", "softarm.rig.emulator", "--json", *self.args]
+        # Its own session: a Ctrl-C in the terminal reaches the HIL process only, which
+        # vents first and then stops the emulator (not the other way round).
         self.process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                        text=True)
+                                        text=True, start_new_session=True)
         ready, _, _ = select.select([self.process.stdout], [], [], self.startup_timeout)
         line = self.process.stdout.readline() if ready else ""
         try:

@@ -77,6 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="extra argument passed to the emulator (repeatable), "
                              "e.g. --emulator-arg=--noise-rad=0")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG/PDF plots")
+    parser.add_argument("--realtime", action="store_true",
+                        help="run the loop (and the emulator) under SCHED_FIFO; needs root or "
+                             "CAP_SYS_NICE, otherwise a warning is printed and the run goes on")
     return parser
 
 
@@ -128,10 +131,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"hil_experiment: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
+    if args.realtime:
+        from softarm.rig.realtime import enable_realtime
+
+        why_not = enable_realtime()
+        if why_not:
+            print(f"hil_experiment: warning: --realtime: {why_not}; running without it",
+                  file=sys.stderr)
     outcome = run_experiment(config, controller, reference, duration=args.duration,
                              out_dir=Path(args.out), emulator=args.emulator,
                              emulator_args=args.emulator_arg, plots=not args.no_plots,
-                             reference_name=args.reference)
+                             reference_name=args.reference, config_path=args.config)
     summary = outcome.summary()
     if args.json:
         print(json.dumps(summary), flush=True)
@@ -317,8 +327,10 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     live = out_dir / "live.csv"
+    from softarm.rig.realtime import current_policy
+
     extra = {"out_dir": str(out_dir), "rig_config": config.to_dict(), "reference_name": reference_name,
-             "mode": "emulator" if emulator else "rig"}
+             "mode": "emulator" if emulator else "rig", "scheduling_policy": current_policy()}
     with SignalGuard() as guard:
         process = None
         try:

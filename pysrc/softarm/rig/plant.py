@@ -45,14 +45,18 @@ __all__ = ["RigPlant", "classify_link_error", "classify_tracker_error"]
 NAN = math.nan
 
 
+_LINK_FAULTS = {
+    "open": safety.PortVanished, "vanished": safety.PortVanished,
+    "timeout": safety.HeartbeatAck, "device_vented": safety.HeartbeatAck,
+    "setpoint": safety.NonFinite,
+}
+"""Fault type per ``PressureLinkError.kind``; every other kind is a :class:`~softarm.rig.safety.SerialError`."""
+
+
 def classify_link_error(exc: BaseException, t: float) -> RigFault:
-    """The rig fault for a pressure-link failure (``PressureLinkError`` or OS error)."""
-    text = str(exc)
-    if "failed (" in text and ("write" in text or "read" in text) or isinstance(exc, OSError):
-        return safety.PortVanished(f"pressure controller: {text}", t)
-    if "no ACK" in text or "vented on its own" in text:
-        return safety.HeartbeatAck(f"pressure controller: {text}", t)
-    return safety.SerialError(f"pressure controller: {text}", t)
+    """The rig fault for a pressure-link failure (``PressureLinkError`` with its ``kind``, or OS error)."""
+    kind = "vanished" if isinstance(exc, OSError) else getattr(exc, "kind", "protocol")
+    return _LINK_FAULTS.get(kind, safety.SerialError)(f"pressure controller: {exc}", t)
 
 
 def classify_tracker_error(exc: BaseException, t: float) -> RigFault:

@@ -329,12 +329,14 @@ class AuroraTracker:
 
     def close(self) -> None:
         """Stop (errors ignored) and close the port. Safe twice."""
+        failed = self._failure is not None
         try:
             self.stop()
         except TrackerError:
-            pass
+            failed = True
         self._stop_reader()
-        self._backend.close()
+        # After a failure the device may not answer: do not wait for it again.
+        self._backend.close(polite=not failed)
         self._state = "closed"
 
     def poll_stats(self) -> PollStats:

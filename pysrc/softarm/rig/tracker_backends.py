@@ -15,11 +15,16 @@ holds the Python GIL for up to 7 s and sends a break on failure).
 
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 from typing import Callable, List, Optional, Tuple
 
 from . import ndi_protocol as ndi
+
+QUIET_LINE = 0.02
+"""Silence [s] after which a partial reply is taken as corrupted (a 100-byte reply
+takes 9 ms at 115200 baud)."""
 
 TOOL_REQUEST = "*********1****"
 """PHRQ wildcard arguments: any hardware device, system type, port; a wired tool."""
@@ -31,6 +36,15 @@ class BackendError(RuntimeError):
     def __init__(self, kind: str, message: str):
         super().__init__(message)
         self.kind = kind
+
+
+@contextlib.contextmanager
+def _decoding(what: str):
+    """Turn a malformed reply into a protocol BackendError."""
+    try:
+        yield
+    except (ndi.NdiProtocolError, ValueError) as exc:
+        raise BackendError("protocol", f"{what}: malformed reply: {exc}") from exc
 
 
 class SerialBackend:
@@ -68,46 +82,51 @@ class SerialBackend:
         """INIT (with a break and RESET if needed), COMM, VER, tool set-up; return firmware and handles."""
         self._init_with_reset()
         if self.settings.baud != 9600:
-            self.command("COMM", ndi.comm_args(self.settings.baud))
+            self.okay("COMM", ndi.comm_args(self.settings.baud))
             # The device switches after its reply; give it time before talking faster.
             time.sleep(0.05)
             self._port.baudrate = self.settings.baud
         firmware = self.command("VER", "0")
-        if self.settings.rom_path:
-            self._load_rom(Path(self.settings.rom_path))
-        for _ in range(4):  # newly initialised tools may expose more handles (NDI API guide)
-            pending = ndi.decode_phsr(self.command("PHSR", "02"))
-            if not pending:
-                break
-            for entry in pending:
-                self.command("PINIT", f"{entry.handle:02X}")
-        for entry in ndi.decode_phsr(self.command("PHSR", "03")):
-            self.command("PENA", f"{entry.handle:02X}D")
-        handles = [e.handle for e in ndi.decode_phsr(self.command("PHSR", "04"))]
+        with _decoding("port handle set-up"):
+            if self.settings.rom_path:
+                self._load_rom(Path(self.settings.rom_path))
+            for _ in range(4):  # newly initialised tools may expose more handles (NDI API guide)
+                pending = ndi.decode_phsr(self.command("PHSR", "02"))
+                if not pending:
+                    break
+                for entry in pending:
+                    self.okay("PINIT", f"{entry.handle:02X}")
+            for entry in ndi.decode_phsr(self.command("PHSR", "03")):
+                self.okay("PENA", f"{entry.handle:02X}D")
+            handles = [e.handle for e in ndi.decode_phsr(self.command("PHSR", "04"))]
         return firmware, handles
 
     def start(self) -> None:
         """TSTART."""
-        self.command("TSTART")
+        self.okay("TSTART")
 
     def poll(self) -> List[ndi.ToolTransform]:
         """One BX (or TX) round trip: the transforms of the latest frame."""
         option = f"{ndi.REPLY_TRANSFORMS | ndi.REPLY_ALL_TRANSFORMS:04X}"
         if self.settings.reply == "tx":
-            return ndi.decode_tx(self.command("TX", option))[0]
-        return ndi.decode_bx(self.exchange("BX", option, binary=True))[0]
+            reply = self.command("TX", option)
+            with _decoding("TX"):
+                return ndi.decode_tx(reply)[0]
+        raw = self.exchange("BX", option, binary=True)
+        with _decoding("BX"):
+            return ndi.decode_bx(raw)[0]
 
     def stop(self) -> None:
         """TSTOP."""
-        self.command("TSTOP")
+        self.okay("TSTOP")
 
-    def close(self) -> None:
-        """Return the device to 9600 baud (best effort) and close the port. Safe twice."""
+    def close(self, polite: bool = True) -> None:
+        """Return the device to 9600 baud (if ``polite``, best effort) and close the port. Safe twice."""
         port, self._port = self._port, None
         if port is None:
             return
         try:
-            if self.settings.baud != 9600 and port.is_open:
+            if polite and self.settings.baud != 9600 and port.is_open:
                 # So that the next session's INIT works without a break.
                 self._port = port
                 self.command("COMM", ndi.comm_args(9600))
@@ -121,10 +140,14 @@ class SerialBackend:
                 pass
 
     def discard_input(self) -> None:
-        """Drop buffered input (after a corrupted reply, to resynchronise)."""
+        """Drop input until the line is quiet (after a corrupted reply, to resynchronise)."""
         self._buffer = b""
+        give_up = time.monotonic() + 10 * QUIET_LINE
         try:
-            self._port.reset_input_buffer()
+            quiet_since = time.monotonic()
+            while time.monotonic() - quiet_since < QUIET_LINE and time.monotonic() < give_up:
+                if self._port.read(max(1, self._port.in_waiting)):
+                    quiet_since = time.monotonic()
         except Exception as exc:  # noqa: BLE001
             raise BackendError("vanished", f"port {self.settings.port!r}: {exc}") from exc
 
@@ -139,6 +162,12 @@ class SerialBackend:
         except ndi.NdiProtocolError as exc:
             raise BackendError("protocol", f"{name}: {exc}") from exc
 
+    def okay(self, name: str, args: str = "") -> None:
+        """Send a command whose only good reply is OKAY."""
+        reply = self.command(name, args)
+        if reply != "OKAY":
+            raise BackendError("protocol", f"{name}: expected OKAY, got {reply[:40]!r}")
+
     def exchange(self, name: str, args: str = "", *, binary: bool = False,
                  timeout: Optional[float] = None) -> bytes:
         """Send a command, return the raw reply; a text reply to a binary command is decoded as an error."""
@@ -146,7 +175,7 @@ class SerialBackend:
             self._port.write(ndi.encode_command(name, args))
         except Exception as exc:  # noqa: BLE001
             raise BackendError("vanished", f"writing {name} to {self.settings.port!r} failed: {exc}") from exc
-        raw = self._read_reply(name, self.settings.reply_timeout if timeout is None else timeout)
+        raw = self._read_reply(name, self.settings.reply_timeout if timeout is None else timeout, binary)
         if binary and not raw.startswith(ndi.BX_START):
             # The device refused: ERRORxx comes as text.
             self.command_error(name, raw)
@@ -162,28 +191,39 @@ class SerialBackend:
             raise BackendError("protocol", f"{name}: {exc}") from exc
         raise BackendError("protocol", f"{name}: expected a binary reply, got {text[:40]!r}")
 
-    def _read_reply(self, name: str, timeout: float) -> bytes:
+    def _read_reply(self, name: str, timeout: float, binary: bool = False) -> bytes:
         deadline = time.monotonic() + timeout
+        last_data = time.monotonic()
         while True:
             try:
+                if binary and len(self._buffer) >= 2 and not self._buffer.startswith(ndi.BX_START) \
+                        and not self._buffer.startswith(b"ER"):
+                    raise ndi.NdiProtocolError(f"BX reply starts with {self._buffer[:2]!r}, not C4 A5")
                 reply, self._buffer = ndi.split_reply(self._buffer)
             except ndi.NdiProtocolError as exc:
                 self._buffer = b""
                 raise BackendError("protocol", f"{name}: {exc}") from exc
             if reply is not None:
                 return reply
-            if time.monotonic() > deadline:
+            now = time.monotonic()
+            if self._buffer and now - last_data > QUIET_LINE:
+                # Part of a reply, then silence: its end (CR or length) was corrupted.
+                partial, self._buffer = self._buffer, b""
+                raise BackendError("protocol", f"{name}: incomplete reply {partial[:40]!r}")
+            if now > deadline:
                 self._buffer = b""
                 raise BackendError("timeout", f"no reply to {name} within {timeout:g} s")
             try:
                 chunk = self._port.read(max(1, self._port.in_waiting))
             except Exception as exc:  # noqa: BLE001 -- SerialException, OSError
                 raise BackendError("vanished", f"reading the reply to {name} failed: {exc}") from exc
-            self._buffer += chunk
+            if chunk:
+                self._buffer += chunk
+                last_data = time.monotonic()
 
     def _init_with_reset(self) -> None:
         try:
-            self.command("INIT")
+            self.okay("INIT")
             return
         except BackendError as exc:
             if exc.kind == "vanished":
@@ -203,14 +243,14 @@ class SerialBackend:
             raise BackendError("protocol", f"after a serial break: {exc}") from exc
         if text != "RESET":
             raise BackendError("protocol", f"after a serial break the device sent {text!r}, not RESET")
-        self.command("INIT")
+        self.okay("INIT")
 
     def _load_rom(self, path: Path) -> None:
         data = path.read_bytes()[:1024]
         data += bytes(-len(data) % 64)
         handle = int(self.command("PHRQ", TOOL_REQUEST), 16)
         for address in range(0, len(data), 64):
-            self.command("PVWR", f"{handle:02X}{address:04X}{data[address:address + 64].hex().upper()}")
+            self.okay("PVWR", f"{handle:02X}{address:04X}{data[address:address + 64].hex().upper()}")
 
 
 class NdicapiBackend:
@@ -240,15 +280,20 @@ class NdicapiBackend:
         if not self._device:
             raise BackendError("vanished", f"ndicapi cannot open {self.settings.port!r}")
 
+    # ndicapi's own error codes (ndicapy.NDI_BAD_CRC ... NDI_PROBE_FAIL).
+    _KINDS = {0x100: "protocol", 0x101: "vanished", 0x102: "device", 0x103: "timeout",
+              0x104: "vanished", 0x105: "vanished", 0x106: "timeout", 0x107: "timeout"}
+
     def _command(self, text: str):
         try:
             reply = self._ndicapy.ndiCommand(self._device, text)
-        except OSError as exc:
-            raise BackendError("device", f"{text}: {exc}") from exc
+            failure = ""
+        except OSError as exc:  # ndicapy raises on any error; the code stays in the device
+            failure = str(exc)
         error = self._ndicapy.ndiGetError(self._device)
-        if error:
-            kind = {0x100: "protocol", 0x103: "timeout", 0x104: "vanished", 0x105: "vanished"}.get(error, "device")
-            raise BackendError(kind, f"{text}: {self._ndicapy.ndiErrorString(error)} (0x{error:X})")
+        if error or failure:
+            kind = self._KINDS.get(error, "device")
+            raise BackendError(kind, f"{text}: {failure or self._ndicapy.ndiErrorString(error)} (0x{error:X})")
         return reply
 
     def handshake(self) -> Tuple[str, List[int]]:
@@ -318,13 +363,13 @@ class NdicapiBackend:
         """TSTOP."""
         self._command("TSTOP:")
 
-    def close(self) -> None:
-        """Return to 9600 baud (best effort) and ``ndiClose``. Safe twice."""
+    def close(self, polite: bool = True) -> None:
+        """Return to 9600 baud (if ``polite``, best effort) and ``ndiClose``. Safe twice."""
         device, self._device = self._device, None
         if device is None:
             return
         try:
-            if self.settings.baud != 9600:
+            if polite and self.settings.baud != 9600:
                 self._ndicapy.ndiCommand(device, f"COMM:{ndi.comm_args(9600)}")
         except Exception:  # noqa: BLE001
             pass

@@ -37,7 +37,8 @@ def serve(master: int, stop) -> None:
 
 def run(port: str, rate: float, seconds: float, ack_mode: str) -> dict:
     """Paced setpoints for ``seconds`` at ``rate``; statistics of the time spent in the link."""
-    link = PressureLink(port, ack_mode=ack_mode, ack_timeout=0.01)
+    # A generous timeout: this measures the distribution, it does not judge it.
+    link = PressureLink(port, ack_mode=ack_mode, ack_timeout=0.05)
     link.connect()
     link.start()
     period = 1.0 / rate

@@ -92,8 +92,9 @@ class LimitsConfig:
     """Host heartbeat period when no setpoint is sent [s]."""
     watchdog_timeout: float = 0.1
     """Device vents when it hears nothing valid for this long [s]."""
-    ack_timeout: float = 0.005
-    """How long the host waits for the device's acknowledgement [s]."""
+    ack_timeout: float = 0.02
+    """How long the host waits for the device's acknowledgement [s]; with
+    ``ports.pressure_ack_mode = "sync"`` it must be below the control period."""
 
 
 @dataclass(frozen=True)

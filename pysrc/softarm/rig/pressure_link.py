@@ -99,7 +99,7 @@ class PressureLink:
         Listing every bad setting, before any port is touched.
     """
 
-    def __init__(self, port: str, baud: int = 115200, *, p_max: float = 2.0, ack_timeout: float = 0.005,
+    def __init__(self, port: str, baud: int = 115200, *, p_max: float = 2.0, ack_timeout: float = 0.02,
                  heartbeat_period: float = 0.02, ack_mode: str = "pipelined", connect_timeout: float = 1.0,
                  serial_for_url: Optional[Callable[..., serial.SerialBase]] = None):
         problems = []

@@ -1,0 +1,75 @@
+"""Exported FMUs compute what the Modelica source says.
+
+MiniLib models are exported (linux64 only) and simulated with FMPy; the
+expected values are closed-form solutions of the models' equations.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+
+from exporter_models import MINILIB, pymoca_cache  # noqa: F401  (autouse fixture)
+from softarm.exporter import export_fmu
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fmus")
+    built = {}
+    for model in ("Oscillator", "LinearLoop", "InitialEquation"):
+        for version in (2, 3):
+            built[model, version] = export_fmu(MINILIB, f"MiniLib.{model}",
+                                               folder / f"{model}{version}.fmu", version,
+                                               platforms=("linux64",))
+    return built
+
+
+def _oscillator(t, q0=0.1, J=1.0, d=0.5, k=4.0):
+    """Closed form of J q'' + d q' + k q = 0, q(0) = q0, q'(0) = 0 (underdamped)."""
+    sigma, omega = d / (2 * J), math.sqrt(k / J - (d / (2 * J)) ** 2)
+    return q0 * np.exp(-sigma * t) * (np.cos(omega * t) + sigma / omega * np.sin(omega * t))
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("fmi_type", ["CoSimulation", "ModelExchange"])
+def test_oscillator_matches_closed_form(fmus, version, fmi_type):
+    result = simulate_fmu(str(fmus["Oscillator", version]), fmi_type=fmi_type, stop_time=10.0,
+                          output_interval=0.01, output=["q", "w"])
+    # CS: embedded DOPRI5 at relTol 1e-9 (the experiment Tolerance); ME: FMPy's CVode.
+    tolerance = 1e-7 if fmi_type == "CoSimulation" else 1e-4
+    assert np.max(np.abs(result["q"] - _oscillator(result["time"]))) < tolerance
+
+
+def test_oscillator_parameters_and_boolean(fmus):
+    # useAbs = false with k = {4, 0} changes nothing (k[2] = 0); q0 and J do.
+    result = simulate_fmu(str(fmus["Oscillator", 2]), stop_time=5.0, output_interval=0.01,
+                          output=["q"], start_values={"q0": -0.2, "J": 2.0, "useAbs": False})
+    expected = _oscillator(result["time"], q0=-0.2, J=2.0)
+    assert np.max(np.abs(result["q"] - expected)) < 1e-7
+
+
+def test_linear_loop_solved_symbolically(fmus):
+    # v1 + a v2 = x, a v1 - v2 = u  =>  x' = -(x + a u)/(1 + a^2), y = (a x - u)/(1 + a^2).
+    a, u = 2.0, 1.0
+    signal = np.array([(0.0, u), (3.0, u)], dtype=[("time", float), ("u", float)])
+    result = simulate_fmu(str(fmus["LinearLoop", 3]), stop_time=3.0, output_interval=0.01,
+                          input=signal, output=["y", "x"])
+    rate = 1.0 / (1.0 + a * a)
+    x = -a * u + (1.0 + a * u) * np.exp(-rate * result["time"])
+    assert np.max(np.abs(result["x"] - x)) < 1e-7
+    assert np.max(np.abs(result["y"] - (a * x - u) * rate)) < 1e-7
+
+
+def test_initial_equation(fmus):
+    # initial equation x = 2*c; der(x) = -x  =>  y = 2 c exp(-t).
+    result = simulate_fmu(str(fmus["InitialEquation", 2]), stop_time=2.0, output_interval=0.01,
+                          output=["y"], start_values={"c": 1.5})
+    assert np.max(np.abs(result["y"] - 3.0 * np.exp(-result["time"]))) < 1e-7
+
+
+def test_assert_fails_initialization(fmus):
+    # The Modelica assert J > 0 is compiled into MODEL_INFO.checks.
+    with pytest.raises(Exception):
+        simulate_fmu(str(fmus["Oscillator", 2]), stop_time=1.0, start_values={"J": -1.0})

@@ -335,3 +335,24 @@ def test_a_device_left_at_115200_is_reset_with_a_break():
     assert tracker.start().status is FrameStatus.OK
     tracker.close()
     assert device.baud == 9600  # left at 9600 for the next session
+
+
+def test_frame_times_come_from_the_frame_clock(server):
+    # Arrival times carry the polling phase (polls at 80 Hz, frames at 40 Hz);
+    # t_frame follows the frame numbers: consecutive frames exactly 25 ms apart
+    # (to float rounding), never later than their arrival.
+    tracker = AuroraTracker(TrackerSettings(port=server.name, backend="pyserial"))
+    tracker.connect()
+    frame = tracker.start()
+    frames = [frame]
+    for _ in range(30):
+        frame = tracker.wait_for_frame(frame.frame_number, timeout=1.0)
+        frames.append(frame)
+    tracker.close()
+    numbers = [f.frame_number for f in frames]
+    t_frame = [f.t_frame for f in frames]
+    for a, b in zip(frames, frames[1:]):
+        assert b.t_frame - a.t_frame == pytest.approx((b.frame_number - a.frame_number) / 40.0, abs=2e-4)
+    assert all(f.t_frame <= f.t_host + 1e-9 for f in frames)
+    assert numbers == sorted(numbers) and len(set(numbers)) == len(numbers)
+    assert t_frame[-1] > t_frame[0]

@@ -45,6 +45,10 @@ CHECK_SENSOR = ("check that the sensor is plugged into the System Control Unit, 
                 "generator is connected and on, and that the tip is inside the measurement volume")
 
 
+CLOCK_DRIFT = 2e-4
+"""Largest rate difference assumed between the tracker's frame clock and the host's [s/s]."""
+
+
 class FrameStatus(str, enum.Enum):
     """What the tracker says about the sensor in a frame."""
 
@@ -71,6 +75,11 @@ class TrackerFrame(NamedTuple):
     status: FrameStatus
     port_status: int
     """Raw port status bits (0x40 out of volume, 0x80 partially out of volume)."""
+    t_frame: float = math.nan
+    """When the frame was measured, on the host clock [s]: from the frame number
+    (the tracker's own 40 Hz clock, as the NDI API guide recommends) and the
+    smallest delay seen so far. Evenly spaced, unlike ``t_host``, which carries
+    the polling phase; use it to time the measurement (velocity estimate)."""
 
 
 class TrackerError(RuntimeError):
@@ -204,6 +213,8 @@ class AuroraTracker:
         self._stop_event = threading.Event()
         self._thread: Optional[threading.Thread] = None
         self._round_trips: List[float] = []
+        self._offset: Optional[float] = None
+        self._offset_at = 0.0
         self._polls = self._frames = self._bad = 0
 
     @classmethod
@@ -270,6 +281,7 @@ class AuroraTracker:
         self._state = "tracking"
         self._failure = None
         self._latest = None
+        self._offset = None
         self._stop_event.clear()
         self._thread = threading.Thread(target=self._read_loop, name="aurora-reader", daemon=True)
         self._thread.start()
@@ -405,8 +417,20 @@ class AuroraTracker:
             self._frames += 1
             self._latest = TrackerFrame(received, entry.frame, tuple(map(float, entry.quaternion)),
                                         tuple(map(float, entry.position)), float(entry.error), status,
-                                        entry.port_status)
+                                        entry.port_status, self._frame_time(entry.frame, received))
             self._new_frame.notify_all()
+
+    def _frame_time(self, frame_number: int, received: float) -> float:
+        """Host time of a frame: frame clock plus the smallest offset seen (allowing clock drift)."""
+        sample = received - frame_number / self.settings.frame_rate
+        if self._offset is None:
+            self._offset = sample
+        else:
+            # The offset may only grow by the clocks' drift; any earlier arrival lowers it.
+            allowed = self._offset + CLOCK_DRIFT * (received - self._offset_at)
+            self._offset = min(allowed, sample)
+        self._offset_at = received
+        return self._offset + frame_number / self.settings.frame_rate
 
     def _fail(self, exc: BackendError) -> None:
         error = self._error(exc, "reading frames")

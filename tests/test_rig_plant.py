@@ -227,6 +227,7 @@ def test_pressure_link_error_is_classified_and_marked_unconfirmed():
     fault = raised.value
     # The link had already closed itself (writing VENT): nothing can confirm it.
     assert fault.vent_status == "unconfirmed"
+    assert "wrote VENT when it failed" in fault.report()
     assert "watchdog vents within 0.1 s" in fault.report()
     assert isinstance(fault.__cause__, PressureLinkError)
 

@@ -66,7 +66,7 @@ def test_fallbacks_run_after_a_failure_and_an_unacknowledged_vent_says_so():
     with pytest.raises(safety.SerialError):
         vent_first(fault, [unacknowledged_vent, broken_vent])
     assert fault.vent_status == "unconfirmed" and not fault.vented
-    assert "sent VENT (VENT written, no acknowledgement" in fault.report()
+    assert "venting not confirmed (VENT written, no acknowledgement" in fault.report()
 
 
 def test_no_vent_action_means_not_vented():

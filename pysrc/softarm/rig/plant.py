@@ -139,6 +139,7 @@ class RigPlant:
         self._frame_seen_at = 0.0
         self._bad_frames = 0
         self._armed = False
+        self._link_error_kind: Optional[str] = None
         self._extras = (NAN,) * len(self.extra_columns)
 
     # -- Plant protocol -----------------------------------------------
@@ -317,14 +318,18 @@ class RigPlant:
 
     def _vent_unacknowledged(self) -> None:
         """Fallback: write VENT without waiting and close; the device watchdog backs it up."""
-        was_open = self.link.is_open
-        self.link.close()
-        raise VentUnconfirmed(
-            ("VENT written without acknowledgement" if was_open else
-             "the pressure link had closed itself after its error, writing VENT without "
-             "acknowledgement")
-            + f"; the device's watchdog vents within {self.config.limits.watchdog_timeout:g} s "
-              "if it did not arrive")
+        watchdog = (f"the device's own watchdog vents within "
+                    f"{self.config.limits.watchdog_timeout:g} s of the last command")
+        if self.link.is_open:
+            written = self.link.close()
+            what = "VENT written without acknowledgement" if written else "VENT could not be written"
+        elif self._link_error_kind in ("vanished", "open"):
+            what = "the pressure port vanished, VENT could not be sent"
+        elif self._link_error_kind is not None:
+            what = "the pressure link wrote VENT when it failed, without acknowledgement"
+        else:
+            what = "the pressure link is closed"
+        raise VentUnconfirmed(f"{what}; {watchdog}")
 
     def _vent_actions(self):
         return [self._vent_acknowledged, self._vent_unacknowledged]
@@ -340,6 +345,7 @@ class RigPlant:
         if isinstance(exc, KeyboardInterrupt):
             fault = safety.Interrupted("KeyboardInterrupt (second signal)", self._t)
         elif isinstance(exc, PressureLinkError):
+            self._link_error_kind = getattr(exc, "kind", "protocol")
             fault = classify_link_error(exc, self._t)
         elif _is_tracker_error(exc):
             fault = classify_tracker_error(exc, self._t)

@@ -93,7 +93,7 @@ class RigFault(PlantError):
         if self.vent_status == "vented":
             safety = "all chambers were vented"
         elif self.vent_status == "unconfirmed":
-            safety = f"all chambers were sent VENT ({notes})"
+            safety = f"venting not confirmed ({notes})"
         elif self.vent_status == "not_attempted":
             safety = "venting was not attempted"
         else:

@@ -142,5 +142,6 @@ def test_integrator_failure_is_an_error_naming_the_time(version, case):
     report = json.loads(run.stdout.strip().splitlines()[-1])
     assert report["failed"], report
     text = "\n".join(report["errors"])
-    # "... failed at t = 0.0123: ..." or similar: a time stamp in the message.
-    assert re.search(r"\bt\s*=\s*[-+0-9.eE]+", text), text
+    # The time of the failure itself ("... at t = 0.0019..."), not only the
+    # step's start ("DoStep from t = 0 ...").
+    assert re.search(r"\bat (t|time)\s*=?\s*[-+]?[0-9]", text), text

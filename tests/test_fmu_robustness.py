@@ -63,46 +63,52 @@ def test_instantiate_free_cycles_do_not_grow_memory(version):
 def harness_args(version, library):
     md = model_description(version)
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    resources = Path(unzipped(version), "resources").as_uri()
+    folder = Path(unzipped(version), "resources")
+    # FMI 2 takes a file URI, FMI 3 a native path ending in a separator.
+    resources = folder.as_uri() if version == 2 else str(folder) + os.sep
     return [str(library), md.guid, resources] + [str(vr[n]) for n in ("u", "q", "qd", "z", "alpha")]
 
 
-def build_harness(tmp_path, compiler, suffix=""):
-    exe = tmp_path / f"fmi2_harness{suffix}"
+def build_harness(tmp_path, compiler, version=2, suffix=""):
+    exe = tmp_path / f"fmi{version}_harness{suffix}"
     flags = ["-ldl"] if compiler == "gcc" else []
-    subprocess.run([compiler, "-std=c99", "-O1", "-g", f"-I{FMPY_HEADERS}",
-                    str(HARNESS_DIR / "fmi2_harness.c"), "-o", str(exe), "-lm"] + flags,
+    subprocess.run([compiler, "-std=c99", "-Wall", "-Werror", "-O1", "-g", f"-I{FMPY_HEADERS}",
+                    str(HARNESS_DIR / f"fmi{version}_harness.c"), "-o", str(exe), "-lm"] + flags,
                    check=True, capture_output=True)
     return exe
 
 
 @pytest.mark.slow
-def test_valgrind_memcheck_clean(tmp_path):
+@pytest.mark.parametrize("version", VERSIONS)
+def test_valgrind_memcheck_clean(tmp_path, version):
+    """CS steps, FMU state round trip, ME derivatives and three error paths,
+    three times over: no invalid access, no uninitialised read, no leak."""
     if shutil.which("valgrind") is None:
         pytest.skip("valgrind is not installed")
-    exe = build_harness(tmp_path, "gcc")
-    library = binary(2, "linux", unzipped(2))
+    exe = build_harness(tmp_path, "gcc", version)
+    library = binary(version, "linux", unzipped(version))
     run = subprocess.run(["valgrind", "--error-exitcode=99", "--leak-check=full",
                           "--errors-for-leak-kinds=definite,indirect",
                           "--show-leak-kinds=definite,indirect", str(exe)]
-                         + harness_args(2, library) + ["3"],
+                         + harness_args(version, library) + ["3"],
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-4000:]
     assert "harness ok" in run.stdout
     assert "ERROR SUMMARY: 0 errors" in run.stderr
 
 
-def test_harness_trajectory_agrees_with_fmpy(tmp_path):
+@pytest.mark.parametrize("version", VERSIONS)
+def test_harness_trajectory_agrees_with_fmpy(tmp_path, version):
     """The C harness (direct calls) and FMPy see the same numbers."""
-    exe = build_harness(tmp_path, "gcc")
-    library = binary(2, "linux", unzipped(2))
-    run = subprocess.run([str(exe)] + harness_args(2, library) + ["1"], capture_output=True,
+    exe = build_harness(tmp_path, "gcc", version)
+    library = binary(version, "linux", unzipped(version))
+    run = subprocess.run([str(exe)] + harness_args(version, library) + ["1"], capture_output=True,
                          text=True, timeout=60)
     assert run.returncode == 0, run.stdout + run.stderr
     line = next(l for l in run.stdout.splitlines() if l.startswith("final q qd z:"))
     values = [float(v) for v in line.split(":")[1].split()]
     from fmu_harness.cosim import simulate
-    ref = simulate(2, 0.1, 1e-3, inputs={"u": 1e-3})
+    ref = simulate(version, 0.1, 1e-3, inputs={"u": 1e-3})
     # The harness sums its communication times, FMPy-style masters use i*dt:
     # the same steps up to rounding of the time stamps.
     for value, name in zip(values, ("q", "qd", "z")):
@@ -120,7 +126,7 @@ def test_win64_dll_runs_under_wine(tmp_path):
     wine = wine64()
     if wine is None:
         pytest.skip("wine64 is not installed (bonus check)")
-    exe = build_harness(tmp_path, "x86_64-w64-mingw32-gcc", ".exe")
+    exe = build_harness(tmp_path, "x86_64-w64-mingw32-gcc", 2, ".exe")
     dll = binary(2, "windows", unzipped(2))
     args = harness_args(2, dll)
     args[2] = "file:///resources"

@@ -171,3 +171,15 @@ def test_fmi2_and_fmi3_give_the_same_closed_loop():
     np.testing.assert_allclose(results[0].data["q"], results[1].data["q"], atol=1e-9)
     np.testing.assert_allclose(results[0].data["u"], results[1].data["u"], atol=1e-9)
     assert math.isclose(results[0].metrics.rmse, results[1].metrics.rmse, rel_tol=1e-6)
+
+
+def test_integer_parameters_are_typed(fmu_path):
+    # solver.method = 2 selects the FMU's fixed-step RK4 (modelDescription);
+    # TOOLCHAIN measured RK4 at 1 ms within 2.3e-7 rad of the tight solution.
+    with FmuPlant(fmu_path, parameters={"solver.method": "2", "solver.fixedStep": 1e-3}) as plant:
+        assert plant.overrides["solver.method"] == 2 and isinstance(plant.overrides["solver.method"], int)
+        rows = open_loop(plant, 1e-3, 1.0)
+    ref = spec_solution(1.0, 1e-3)(rows[:, 0])
+    np.testing.assert_allclose(rows[:, 1], ref[0], atol=1e-6)
+    with pytest.raises(PlantConfigError, match=r"'solver.maxSteps' \((Integer|Int32)\): '1.5' is not an integer"):
+        FmuPlant(fmu_path, parameters={"solver.maxSteps": "1.5"})

@@ -1,0 +1,62 @@
+"""Running ``scripts/hil_experiment.py --emulator`` from the end-to-end tests, and reading its output."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from softarm.paths import REPO_ROOT
+from softarm.rig.emulator_faults import read_event_log
+
+HIL_SCRIPT = REPO_ROOT / "scripts" / "hil_experiment.py"
+FAST_START_TOML = """
+# Test rig configuration: the example's defaults, a shorter rest-pose capture.
+[ports]
+pressure_port = "set-by-the-emulator"
+tracker_port = "set-by-the-emulator"
+
+[calibration]
+rest_pose_samples = 10
+"""
+
+
+def env():
+    """Child environment: no display, and the package imported from this checkout."""
+    child = dict(os.environ, MPLBACKEND="Agg")
+    child["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT / "pysrc"), child.get("PYTHONPATH", "")])
+    return child
+
+
+def hil_command(out_dir, *args, config=None):
+    command = [sys.executable, str(HIL_SCRIPT), "--emulator", "--realtime", "--json", "--no-plots",
+               "--out", str(out_dir), *args]
+    if config is not None:
+        command += ["--config", str(config)]
+    return command
+
+
+def run_hil(out_dir, *args, config=None, timeout=120):
+    """Run the HIL script to the end; return (CompletedProcess, summary dict or None)."""
+    proc = subprocess.run(hil_command(out_dir, *args, config=config), capture_output=True, text=True,
+                          timeout=timeout, env=env())
+    lines = [line for line in proc.stdout.splitlines() if line.strip()]
+    summary = json.loads(lines[-1]) if lines else None
+    return proc, summary
+
+
+def write_config(folder, extra=""):
+    path = Path(folder) / "rig.toml"
+    path.write_text(FAST_START_TOML + extra, encoding="utf-8")
+    return path
+
+
+def read_run(out_dir):
+    """(time series structured array, metadata dict, emulator events) of a finished run."""
+    out_dir = Path(out_dir)
+    data = np.genfromtxt(out_dir / "timeseries.csv", delimiter=",", names=True)
+    meta = json.loads((out_dir / "metadata.json").read_text(encoding="utf-8"))
+    events = read_event_log(out_dir / "emulator_events.jsonl")
+    return np.atleast_1d(data), meta, events

@@ -91,7 +91,9 @@ class LogCollector:
         self.records: list[tuple[int, str, str]] = []
 
     def fmi2(self, env, instance_name, status, category, message):
-        self.records.append((status, category.decode(), message.decode()))
+        # The runtime passes FMI 2 messages as a printf format without
+        # arguments ('%' escaped as '%%'): undo the escaping.
+        self.records.append((status, category.decode(), message.decode().replace("%%", "%")))
 
     def fmi3(self, env, status, category, message):
         self.records.append((status, category.decode(), message.decode()))
@@ -104,22 +106,20 @@ class LogCollector:
 
 
 def fmi2_callbacks(collector: LogCollector):
-    """fmi2CallbackFunctions logging into ``collector`` (FMPy's varargs proxy applied).
+    """fmi2CallbackFunctions logging into ``collector``.
 
-    Keep the returned object alive as long as the instance uses it.
+    Keep the returned object alive as long as the instance uses it. FMPy's
+    ``addLoggerProxy`` is not used: it keeps one process-wide logger, which a
+    second set of callbacks would replace.
     """
-    from ctypes import byref
-
     from fmpy import calloc, free
     from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                            fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-    from fmpy.logging import addLoggerProxy
 
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = fmi2CallbackLoggerTYPE(collector.fmi2)
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    addLoggerProxy(byref(callbacks))
     return callbacks
 
 

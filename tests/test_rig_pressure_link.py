@@ -184,8 +184,9 @@ def test_corrupt_reply_vents_then_raises(serve, ack_mode):
     link.heartbeat()
     server.device.faults.corrupt_replies = 1
     with pytest.raises(PressureLinkError) as info:
-        for _ in range(2):  # pipelined: the corrupt ACK is found at the next call
+        for _ in range(100):  # pipelined: the corrupt ACK is found at a later call
             link.set_pressures((0.9, 0.0, 0.0))
+            time.sleep(0.002)
     assert_safe_failure(info, link, "corrupt frame from the device", "corrupt")
     assert "check the cable" in str(info.value)
     # The host sent VENT before giving up.
@@ -204,6 +205,42 @@ def test_stalled_device_times_out(serve):
         link.set_pressures((0.5, 0.5, 0.5))
     assert_safe_failure(info, link, "no ACK within 0.02 s", "timeout")
     assert time.monotonic() - started < 0.5
+
+
+def test_pipelined_setpoints_do_not_wait_for_their_acks(serve):
+    def slow(data):
+        time.sleep(0.003)  # a slow device: every reply 3 ms late
+        return data
+
+    server = serve(reply_filter=slow)
+    link = PressureLink(server.name, ack_mode="pipelined", ack_timeout=0.5)
+    link.connect()
+    link.start()
+    in_flight = []
+    for i in range(20):
+        link.set_pressures((0.05 * i, 0.0, 0.0))
+        in_flight.append(link.unacknowledged)
+    # Back-to-back setpoints pile up unacknowledged (none was waited for) ...
+    assert max(in_flight) >= 5
+    link.heartbeat()  # ... and every ACK is matched, in order, before the heartbeat
+    assert link.unacknowledged == 0
+    assert server.device.pressures == pytest.approx((0.95, 0.0, 0.0))
+    link.close()
+
+
+def test_pipelined_overdue_ack_is_a_fault(serve):
+    server = serve()
+    link = PressureLink(server.name, ack_mode="pipelined", ack_timeout=0.02)
+    link.connect()
+    link.start()
+    link.set_pressures((0.5, 0.0, 0.0))
+    link.heartbeat()  # that ACK matched
+    server.device.faults.stalled = True
+    link.set_pressures((0.6, 0.0, 0.0))  # its ACK will never come
+    time.sleep(0.03)
+    with pytest.raises(PressureLinkError) as info:
+        link.set_pressures((0.7, 0.0, 0.0))
+    assert_safe_failure(info, link, "no ACK within 0.02 s for setpoint request", "timeout")
 
 
 def test_nak_vents_then_raises(serve):

@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass
-from typing import Callable, List, Optional, Sequence, Tuple
+from typing import Callable, Deque, List, Optional, Sequence, Tuple
 
 import numpy as np
 import serial
@@ -86,8 +87,9 @@ class PressureLink:
         :meth:`keep_alive` sends a HEARTBEAT when nothing was sent for this long [s].
     ack_mode
         ``"sync"``: :meth:`set_pressures` waits for its own ACK.
-        ``"pipelined"``: it checks the previous setpoint's ACK (waiting at most
-        ``ack_timeout`` for it), sends the new one and returns at once.
+        ``"pipelined"``: it matches the ACKs that have arrived to the setpoints
+        sent before, sends the new one and returns at once; only an ACK
+        older than ``ack_timeout`` is a fault (after a brief last wait).
     connect_timeout
         Longest wait for the HELLO reply [s].
     serial_for_url
@@ -129,7 +131,8 @@ class PressureLink:
         self._decoder = wire.FrameDecoder()
         self._frames: List[Frame] = []
         self._seq = 0
-        self._pending: Optional[Tuple[int, Tuple[int, ...]]] = None
+        # Pipelined setpoints not yet acknowledged: (seq, mbar, time sent), oldest first.
+        self._outstanding: Deque[Tuple[int, Tuple[int, ...], float]] = deque()
         self._last_sent = -math.inf
         self.device: Optional[DeviceInfo] = None
         """Set by :meth:`connect`."""
@@ -154,6 +157,11 @@ class PressureLink:
     def is_open(self) -> bool:
         """True between a successful :meth:`connect` and :meth:`close`."""
         return self._port is not None
+
+    @property
+    def unacknowledged(self) -> int:
+        """Pipelined setpoints sent whose ACK has not been matched yet."""
+        return len(self._outstanding)
 
     def connect(self) -> DeviceInfo:
         """Open the port and handshake; return the device's description.
@@ -208,6 +216,7 @@ class PressureLink:
     def start(self) -> None:
         """Arm the device (pressures start at 0 bar; the watchdog starts)."""
         self._require_open("start")
+        self._settle(wait_all=True)
         seq = self._send(MessageType.ARM)
         ack = self._await_ack(seq)
         if ack.state != DeviceState.ARMED:
@@ -231,19 +240,20 @@ class PressureLink:
         clamped = tuple(min(max(p, 0.0), self.p_max) for p in values)
         mbar = wire.bar_to_mbar(clamped)
         started = time.perf_counter()
-        self._collect_pending()
-        seq = self._send(MessageType.SET_PRESSURES, *mbar)
         if self.ack_mode == "sync":
-            self._check_set_ack(self._await_ack(seq), mbar)
+            self._settle(wait_all=True)
+            self._check_set_ack(self._await_ack(self._send(MessageType.SET_PRESSURES, *mbar)), mbar)
         else:
-            self._pending = (seq, mbar)
+            self._settle(wait_all=False)
+            seq = self._send(MessageType.SET_PRESSURES, *mbar)
+            self._outstanding.append((seq, mbar, self._last_sent))
         self.ack_waits.append(time.perf_counter() - started)
         return wire.mbar_to_bar(mbar)
 
     def heartbeat(self) -> None:
         """Send a HEARTBEAT and wait for its ACK (keeps the device's watchdog fed)."""
         self._require_open("heartbeat")
-        self._collect_pending()
+        self._settle(wait_all=True)
         ack = self._await_ack(self._send(MessageType.HEARTBEAT))
         if ack.state != DeviceState.ARMED:
             self._fail(f"device is no longer armed (state {ack.state.name})")
@@ -258,7 +268,7 @@ class PressureLink:
     def vent(self) -> None:
         """Vent all chambers (0 bar) and wait for the ACK; the device is disarmed."""
         self._require_open("vent")
-        self._collect_pending()
+        self._settle(wait_all=True)
         self.armed = False
         ack = self._await_ack(self._send(MessageType.VENT))
         if any(ack.pressures):
@@ -283,7 +293,7 @@ class PressureLink:
         if port is None:
             return False
         self.armed = False
-        self._pending = None
+        self._outstanding.clear()
         written = True
         try:
             port.write(wire.encode(MessageType.VENT, self._next_seq()))
@@ -397,6 +407,9 @@ class PressureLink:
                             "no ACK within {timeout:g} s for request " + str(seq)
                             + " from {port!r}: the device stalled or the link is too slow; " + _HINT_WIRE
                             + " (and lower the USB adapter's latency timer)")
+        return self._ack_from(frame)
+
+    def _ack_from(self, frame: Frame) -> Ack:
         state, *mbar = frame.fields
         try:
             device_state = DeviceState(state)
@@ -412,11 +425,43 @@ class PressureLink:
             self._fail(f"device holds {ack.pressures} bar instead of {wire.mbar_to_bar(mbar)}: "
                        "check the firmware")
 
-    def _collect_pending(self) -> None:
-        if self._pending is not None:
-            seq, mbar = self._pending
-            self._pending = None
-            self._check_set_ack(self._await_ack(seq), mbar)
+    def _poll(self) -> None:
+        """Take in whatever has arrived, without waiting."""
+        try:
+            waiting = self._port.in_waiting
+        except (serial.SerialException, OSError) as exc:
+            self._fail(f"read failed ({exc}): the port vanished? " + _HINT_WIRE, "vanished")
+        if waiting:
+            self._read_frames()
+
+    def _settle(self, wait_all: bool) -> None:
+        """Match the ACKs that arrived to the outstanding setpoints, oldest first.
+
+        Only an ACK older than ``ack_timeout`` is waited for (briefly, in case
+        it is on the wire), and its absence is a fault; with ``wait_all``
+        every outstanding ACK is awaited up to its deadline.
+        """
+        while self._outstanding:
+            seq, mbar, sent = self._outstanding[0]
+            if not self._frames:
+                self._poll()
+            if not self._frames:
+                overdue = time.monotonic() >= sent + self.ack_timeout
+                if not (overdue or wait_all):
+                    return
+                self._read_frames()  # blocks for at most the poll interval
+                if not self._frames and overdue:
+                    self._fail(f"no ACK within {self.ack_timeout:g} s for setpoint request {seq} from "
+                               f"{self.port_url!r}: the device stalled or the link is too slow; "
+                               + _HINT_WIRE + " (and lower the USB adapter's latency timer)", "timeout")
+                continue
+            frame = self._frames.pop(0)
+            self._check_unexpected(frame, seq)
+            if frame.type != MessageType.ACK:
+                self._fail(f"expected ACK for request {seq}, got {frame.type.name}: "
+                           "is another program writing to the port?")
+            self._outstanding.popleft()
+            self._check_set_ack(self._ack_from(frame), mbar)
 
 
 def _name(enum_type, value: int) -> str:

@@ -34,6 +34,7 @@ import dataclasses
 import json
 import math
 import sys
+import time
 from pathlib import Path
 from typing import List, Optional, Sequence
 
@@ -349,6 +350,10 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
             plant = RigPlant(config, guard=guard)
             recorder = LiveRecorder(BASE_COLUMNS + plant.extra_columns, stream_path=live)
             result = run_loop(plant, controller, reference, duration, recorder=recorder)
+            if process is not None and not result.completed:
+                # The emulated rig outlives the host, as the real one does: give its
+                # watchdog the time to act (and log it) when the host could not vent.
+                time.sleep(config.limits.watchdog_timeout + 2 * config.control_period)
         finally:
             if process is not None:
                 process.stop()

@@ -28,28 +28,39 @@ model Plant
   parameter SoftArm.Types.Angle z0 = 0 "Initial Bouc-Wen state";
 
   SoftArm.Interfaces.RealInput u(unit="N.m", start=0)
-    "Bending moment from the actuators";
+    "Bending moment from the actuators"
+    annotation (Placement(transformation(extent={{-140,60},{-100,100}})));
   SoftArm.Interfaces.RealInput tau_ext(unit="N.m", start=0)
-    "External moment about the bending axis";
+    "External moment about the bending axis"
+    annotation (Placement(transformation(extent={{-140,20},{-100,60}})));
   SoftArm.Interfaces.RealInput F_tip_x(unit="N", start=0)
-    "Tip force, lateral component (in the bending plane)";
+    "Tip force, lateral component (in the bending plane)"
+    annotation (Placement(transformation(extent={{-140,-60},{-100,-20}})));
   SoftArm.Interfaces.RealInput F_tip_y(unit="N", start=0)
-    "Tip force along the undeformed, hanging axis (base to tip, with gravity)";
-  SoftArm.Interfaces.RealOutput q(unit="rad") "Tip angle";
-  SoftArm.Interfaces.RealOutput qd(unit="rad/s") "Tip angular velocity";
+    "Tip force along the undeformed, hanging axis (base to tip, with gravity)"
+    annotation (Placement(transformation(extent={{-140,-100},{-100,-60}})));
+  SoftArm.Interfaces.RealOutput q(unit="rad") "Tip angle"
+    annotation (Placement(transformation(extent={{90,40},{130,80}})));
+  SoftArm.Interfaces.RealOutput qd(unit="rad/s") "Tip angular velocity"
+    annotation (Placement(transformation(extent={{90,-20},{130,20}})));
   SoftArm.Interfaces.RealOutput z(unit="rad")
-    "Bouc-Wen hysteresis state (not measurable on the rig)";
+    "Bouc-Wen hysteresis state (not measurable on the rig)"
+    annotation (Placement(transformation(extent={{90,-80},{130,-40}})));
 
   SoftArm.Components.CurvedSegment segment(final L=L, final m=m, final g=g,
     final D=D, final q0=q0, final qd0=qd0)
-    "Inertia, Coriolis, gravity, damping; integrates q and qd";
+    "Inertia, Coriolis, gravity, damping; integrates q and qd"
+    annotation (Placement(transformation(extent={{-10,30},{30,70}})));
   SoftArm.Components.HystereticStiffness stiffness(final alpha=alpha,
     final k=k, final symmetricStiffness=symmetricStiffness)
-    "Elastic moment";
+    "Elastic moment"
+    annotation (Placement(transformation(extent={{-10,-70},{30,-30}})));
   SoftArm.Components.BoucWen hysteresis(final A=A, final beta=beta,
-    final gamma=gamma, final n=n, final z0=z0) "Bouc-Wen state z";
+    final gamma=gamma, final n=n, final z0=z0) "Bouc-Wen state z"
+    annotation (Placement(transformation(extent={{40,-30},{80,10}})));
   SoftArm.Components.TipForceJacobian tipForce(final L=L)
-    "Moment of the in-plane tip force";
+    "Moment of the in-plane tip force"
+    annotation (Placement(transformation(extent={{-70,-70},{-30,-30}})));
 equation
   assert(alpha > 0, "alpha must be in (0, 1)");
   assert(alpha < 1, "alpha must be in (0, 1)");
@@ -59,20 +70,40 @@ equation
   assert(D > 0, "D must be > 0");
   assert(A > 0, "A must be > 0");
 
-  connect(u, segment.u);
-  connect(tau_ext, segment.tau_ext);
-  connect(tipForce.tau, segment.tau_tip);
-  connect(stiffness.tau_el, segment.tau_el);
-  connect(segment.q, stiffness.q);
-  connect(segment.q, tipForce.q);
-  connect(F_tip_x, tipForce.F_x);
-  connect(F_tip_y, tipForce.F_y);
-  connect(segment.qd, hysteresis.v);
-  connect(hysteresis.z, stiffness.z);
-  connect(segment.q, q);
-  connect(segment.qd, qd);
-  connect(hysteresis.z, z);
+  connect(u, segment.u)
+    annotation (Line(points={{-100,80},{-14,62}}, color={0,0,127}));
+  connect(tau_ext, segment.tau_ext)
+    annotation (Line(points={{-100,40},{-14,54}}, color={0,0,127}));
+  connect(tipForce.tau, segment.tau_tip)
+    annotation (Line(points={{-28,-50},{-14,46}}, color={0,0,127}));
+  connect(stiffness.tau_el, segment.tau_el)
+    annotation (Line(points={{32,-50},{-14,38}}, color={0,0,127}));
+  connect(segment.q, stiffness.q)
+    annotation (Line(points={{32,58},{-14,-42}}, color={0,0,127}));
+  connect(segment.q, tipForce.q)
+    annotation (Line(points={{32,58},{-74,-38}}, color={0,0,127}));
+  connect(F_tip_x, tipForce.F_x)
+    annotation (Line(points={{-100,-40},{-74,-50}}, color={0,0,127}));
+  connect(F_tip_y, tipForce.F_y)
+    annotation (Line(points={{-100,-80},{-74,-62}}, color={0,0,127}));
+  connect(segment.qd, hysteresis.v)
+    annotation (Line(points={{32,42},{36,-10}}, color={0,0,127}));
+  connect(hysteresis.z, stiffness.z)
+    annotation (Line(points={{82,-10},{-14,-58}}, color={0,0,127}));
+  connect(segment.q, q)
+    annotation (Line(points={{32,58},{100,60}}, color={0,0,127}));
+  connect(segment.qd, qd)
+    annotation (Line(points={{32,42},{100,0}}, color={0,0,127}));
+  connect(hysteresis.z, z)
+    annotation (Line(points={{82,-10},{100,-60}}, color={0,0,127}));
   annotation (
+    Icon(coordinateSystem(extent={{-100,-100},{100,100}}), graphics={
+      Rectangle(extent={{-100,100},{100,-100}}, lineColor={0,0,127},
+        fillColor={255,255,255}, fillPattern=FillPattern.Solid),
+      Text(extent={{-150,150},{150,110}}, textString="%name", textColor={0,0,255}),
+      Line(points={{0,-80},{0,-40}}, color={95,95,95}, thickness=1),
+      Line(points={{0,-40},{20,0},{50,30},{80,45}}, color={95,95,95}, thickness=1,
+        smooth=Smooth.Bezier)}),
     experiment(StartTime=0, StopTime=20, Tolerance=1e-8, Interval=0.001),
     Documentation(info="<html>
 <p>One pneumatic soft segment bending in a plane, with constant curvature and

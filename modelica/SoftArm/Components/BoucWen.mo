@@ -10,14 +10,22 @@ block BoucWen "Bouc-Wen hysteresis state (Song and Der Kiureghian notation)"
     "Exponent, a real number n > 0";
   parameter SoftArm.Types.Angle z0 = 0 "Initial value of z";
   SoftArm.Interfaces.RealInput v(unit="rad/s")
-    "Driving rate (the bending rate qd)";
+    "Driving rate (the bending rate qd)"
+    annotation (Placement(transformation(extent={{-140,-20},{-100,20}})));
   SoftArm.Interfaces.RealOutput z(unit="rad", start=z0, fixed=true)
-    "Bouc-Wen hysteresis state";
+    "Bouc-Wen hysteresis state"
+    annotation (Placement(transformation(extent={{90,-20},{130,20}})));
 equation
   // |z|^(n-1)*z is written sign(z)*|z|^n: for a real n the power is only
   // ever taken of a non-negative number, and it is 0 (not NaN) at z = 0.
   der(z) = A*v - beta*abs(v)*sign(z)*abs(z)^n - gamma*v*abs(z)^n;
-  annotation (Documentation(info="<html>
+  annotation (
+    Icon(coordinateSystem(extent={{-100,-100},{100,100}}), graphics={
+      Rectangle(extent={{-100,100},{100,-100}}, lineColor={0,0,127},
+        fillColor={255,255,255}, fillPattern=FillPattern.Solid),
+      Text(extent={{-150,150},{150,110}}, textString="%name", textColor={0,0,255}),
+      Text(extent={{-90,40},{90,-40}}, textString="z(t)", textColor={0,0,0})}),
+    Documentation(info="<html>
 <p>Bouc-Wen model of the hysteretic part of the elastic moment, in the
 notation of Song and Der Kiureghian (2006):</p>
 <pre>  dz/dt = A*v - beta*|v|*|z|^(n-1)*z - gamma*v*|z|^n,   z(0) = z0</pre>

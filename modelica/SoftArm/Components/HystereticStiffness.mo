@@ -8,16 +8,25 @@ block HystereticStiffness
     "Coefficients of K(s) = k[1] + k[2]*s + ... + k[6]*s^5 (s dimensionless)";
   parameter Boolean symmetricStiffness = true
     "= true: K evaluated at s = |q| (same stiffness both ways); false: at s = q";
-  SoftArm.Interfaces.RealInput q(unit="rad") "Tip angle";
-  SoftArm.Interfaces.RealInput z(unit="rad") "Bouc-Wen hysteresis state";
-  SoftArm.Interfaces.RealOutput tau_el(unit="N.m") "Elastic restoring moment";
+  SoftArm.Interfaces.RealInput q(unit="rad") "Tip angle"
+    annotation (Placement(transformation(extent={{-140,20},{-100,60}})));
+  SoftArm.Interfaces.RealInput z(unit="rad") "Bouc-Wen hysteresis state"
+    annotation (Placement(transformation(extent={{-140,-60},{-100,-20}})));
+  SoftArm.Interfaces.RealOutput tau_el(unit="N.m") "Elastic restoring moment"
+    annotation (Placement(transformation(extent={{90,-20},{130,20}})));
   SoftArm.Types.RotationalSpringConstant K "Bending stiffness K(q)";
   SoftArm.Types.DimensionlessRatio s "Argument of the stiffness polynomial";
 equation
   s = if symmetricStiffness then abs(q) else q;
   K = k[1] + s*(k[2] + s*(k[3] + s*(k[4] + s*(k[5] + s*k[6]))));
   tau_el = alpha*K*q + (1 - alpha)*K*z;
-  annotation (Documentation(info="<html>
+  annotation (
+    Icon(coordinateSystem(extent={{-100,-100},{100,100}}), graphics={
+      Rectangle(extent={{-100,100},{100,-100}}, lineColor={0,0,127},
+        fillColor={255,255,255}, fillPattern=FillPattern.Solid),
+      Text(extent={{-150,150},{150,110}}, textString="%name", textColor={0,0,255}),
+      Text(extent={{-90,40},{90,-40}}, textString="K(q)", textColor={0,0,0})}),
+    Documentation(info="<html>
 <p>Elastic moment of the segment, split into a non-hysteretic part and a
 Bouc-Wen part (paper eq. 1):</p>
 <pre>  tau_el = alpha*K(q)*q + (1 - alpha)*K(q)*z

@@ -1,13 +1,17 @@
 within SoftArm.Components;
 block TipForceJacobian "Bending moment J(q)^T*F of an in-plane tip force"
   parameter SoftArm.Types.Length L = 0.056 "Segment length";
-  SoftArm.Interfaces.RealInput q(unit="rad") "Tip angle";
+  SoftArm.Interfaces.RealInput q(unit="rad") "Tip angle"
+    annotation (Placement(transformation(extent={{-140,40},{-100,80}})));
   SoftArm.Interfaces.RealInput F_x(unit="N")
-    "Tip force, lateral component (in the bending plane)";
+    "Tip force, lateral component (in the bending plane)"
+    annotation (Placement(transformation(extent={{-140,-20},{-100,20}})));
   SoftArm.Interfaces.RealInput F_y(unit="N")
-    "Tip force along the undeformed, hanging axis (base to tip, with gravity)";
+    "Tip force along the undeformed, hanging axis (base to tip, with gravity)"
+    annotation (Placement(transformation(extent={{-140,-80},{-100,-40}})));
   SoftArm.Interfaces.RealOutput tau(unit="N.m")
-    "Moment of the tip force about the bending axis";
+    "Moment of the tip force about the bending axis"
+    annotation (Placement(transformation(extent={{90,-20},{130,20}})));
   SoftArm.Types.Length Jx "Jacobian dx_tip/dq";
   SoftArm.Types.Length Jy "Jacobian dy_tip/dq";
 protected
@@ -25,7 +29,13 @@ equation
   Jy = if abs(q) >= qSeries then L*(q*cos(q) - sin(q))/q^2
        else L*(-q/3 + q^3/30 - q^5/840 + q^7/45360);
   tau = Jx*F_x + Jy*F_y;
-  annotation (Documentation(info="<html>
+  annotation (
+    Icon(coordinateSystem(extent={{-100,-100},{100,100}}), graphics={
+      Rectangle(extent={{-100,100},{100,-100}}, lineColor={0,0,127},
+        fillColor={255,255,255}, fillPattern=FillPattern.Solid),
+      Text(extent={{-150,150},{150,110}}, textString="%name", textColor={0,0,255}),
+      Text(extent={{-90,40},{90,-40}}, textString="J^T F", textColor={0,0,0})}),
+    Documentation(info="<html>
 <p>An in-plane tip force F = (F_x, F_y) enters the equation of motion as the
 moment tau = J(q)^T*F, with the tip position of the constant-curvature arc</p>
 <pre>  p(q) = L*((1 - cos q)/q, sin q/q)

@@ -43,6 +43,9 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--duration", type=float, default=20.0, metavar="S", help="run length [s] (default 20)")
     parser.add_argument("--dt", type=float, default=1e-3, metavar="S",
                         help="controller sample time and plant communication step [s] (default 0.001)")
+    parser.add_argument("--comm-step", type=float, default=None, metavar="S",
+                        help="plant communication step [s] if smaller than --dt (dt must be a whole "
+                             "multiple of it; the moment is held in between)")
     parser.add_argument("--plant", action="append", metavar="NAME=VALUE", default=[],
                         help="set a plant FMU parameter (repeatable); the controller keeps the nominal values")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE", default=[],
@@ -78,7 +81,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         scenario = Scenario(
             controller=args.controller, reference=args.reference, amplitude=args.amplitude,
-            frequency=args.frequency, duration=args.duration, dt=args.dt,
+            frequency=args.frequency, duration=args.duration, dt=args.dt, comm_step=args.comm_step,
             plant=parse_pairs(args.plant, "--plant pair"),
             gains={k: number_or_text(v) for k, v in parse_pairs(args.gain, "--gain pair").items()},
             tip_load_g=args.tip_load_g, fmu=args.fmu)

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Dict, Optional, Tuple, Union
 
 from softarm.paths import plant_fmu
-from softarm.simulation.loop import RunResult, run_loop
+from softarm.simulation.loop import RunResult, hold_steps, run_loop
 from softarm.simulation.recorder import BASE_COLUMNS, Recorder
 from softarm.simulation.results import run_metadata, write_results
 
@@ -101,6 +101,11 @@ class Scenario:
                 found.append(f"{name} must be > 0, not {value!r}")
             elif low == "ge" and value < 0:
                 found.append(f"{name} must be >= 0, not {value!r}")
+        if not found or all("dt" not in f and "comm_step" not in f for f in found):
+            try:
+                hold_steps(self.dt, self.comm_step or self.dt)
+            except ValueError as exc:
+                found.append(str(exc).replace("plant step_size", "comm_step"))
         if self.frequency is not None and self.reference == "step":
             found.append("frequency applies to the sine reference only")
         return found

@@ -5,6 +5,7 @@ import socket
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from softarm.rig import ndi_protocol as ndi
@@ -337,22 +338,51 @@ def test_a_device_left_at_115200_is_reset_with_a_break():
     assert device.baud == 9600  # left at 9600 for the next session
 
 
-def test_frame_times_come_from_the_frame_clock(server):
-    # Arrival times carry the polling phase (polls at 80 Hz, frames at 40 Hz);
-    # t_frame follows the frame numbers: consecutive frames exactly 25 ms apart
-    # (to float rounding), never later than their arrival.
+def test_frame_clock_removes_the_arrival_jitter():
+    # Frames measured every 25 ms arrive 2-14 ms later (polling phase and transfer).
+    # Once the shortest delay (2 ms) has been seen, t_frame = measured + 2 ms exactly.
+    from softarm.rig.tracker import FrameClock
+    rng = np.random.default_rng(4)
+    clock = FrameClock(40.0)
+    delays = rng.uniform(0.002, 0.014, 400)
+    delays[10] = 0.002
+    times = [clock.time(n, 5.0 + n / 40.0 + delays[n]) for n in range(400)]
+    for n in range(11, 400):
+        assert times[n] == pytest.approx(5.0 + n / 40.0 + 0.002, abs=2e-4 * ((n - 10) / 40 + 0.012) + 1e-9)  # drift allowance
+    assert all(t <= 5.0 + n / 40.0 + d + 1e-12 for n, (t, d) in enumerate(zip(times, delays)))
+
+
+def test_frame_clock_follows_a_drifting_tracker_clock():
+    # Tracker clock 100 ppm slow (within the 200 ppm allowance), constant 3 ms delay:
+    # the estimate stays within a fraction of a millisecond of the truth over 10 minutes.
+    from softarm.rig.tracker import FrameClock
+    clock = FrameClock(40.0)
+    for n in range(0, 24000, 7):
+        true = n / 40.0 * (1 + 1e-4)
+        assert clock.time(n, true + 0.003) == pytest.approx(true + 0.003, abs=5e-4)
+
+
+def test_frame_times_over_a_pseudo_terminal(server):
     tracker = AuroraTracker(TrackerSettings(port=server.name, backend="pyserial"))
     tracker.connect()
     frame = tracker.start()
     frames = [frame]
-    for _ in range(30):
+    for _ in range(20):
         frame = tracker.wait_for_frame(frame.frame_number, timeout=1.0)
         frames.append(frame)
     tracker.close()
-    numbers = [f.frame_number for f in frames]
-    t_frame = [f.t_frame for f in frames]
-    for a, b in zip(frames, frames[1:]):
-        assert b.t_frame - a.t_frame == pytest.approx((b.frame_number - a.frame_number) / 40.0, abs=2e-4)
-    assert all(f.t_frame <= f.t_host + 1e-9 for f in frames)
-    assert numbers == sorted(numbers) and len(set(numbers)) == len(numbers)
-    assert t_frame[-1] > t_frame[0]
+    assert all(f.t_frame <= f.t_host + 1e-12 for f in frames)
+    assert all(b.t_frame > a.t_frame for a, b in zip(frames, frames[1:]))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_device_left_tracking_by_a_dead_host_is_stopped_first(server, device, backend):
+    # INIT is refused (ERROR0C) while tracking: the adapter sends TSTOP and INIT again.
+    for command in ("INIT", "PINIT", "PENA", "TSTART"):
+        device.feed(ndi.encode_command(command, {"PINIT": "0A", "PENA": "0AD"}.get(command, "")), 0.0)
+    assert device.tracking
+    tracker = AuroraTracker(TrackerSettings(port=server.name, backend=backend))
+    tracker.connect()
+    assert tracker.start().status is FrameStatus.OK
+    tracker.close()
+    assert list(device.commands)[4:7] == ["INIT", "TSTOP", "INIT"]

@@ -164,6 +164,33 @@ class TrackerSettings:
         return "ndicapi"
 
 
+class FrameClock:
+    """Host time of tracker frames from their numbers (``TrackerFrame.t_frame``).
+
+    ``time(n, received) = offset + n / frame_rate`` where ``offset`` is the
+    smallest ``received - n / frame_rate`` seen so far: the frame clock plus
+    the shortest delay observed. The offset may rise by at most ``drift``
+    seconds per second (the two clocks' rate difference), so it follows a
+    slowly drifting tracker clock without taking up the jitter of each arrival.
+    """
+
+    def __init__(self, frame_rate: float, drift: float = CLOCK_DRIFT):
+        self.frame_rate = float(frame_rate)
+        self.drift = float(drift)
+        self._offset: Optional[float] = None
+        self._at = 0.0
+
+    def time(self, frame_number: int, received: float) -> float:
+        """Host time [s] at which frame ``frame_number``, received at ``received``, was measured."""
+        sample = received - frame_number / self.frame_rate
+        if self._offset is None:
+            self._offset = sample
+        else:
+            self._offset = min(self._offset + self.drift * (received - self._at), sample)
+        self._at = received
+        return self._offset + frame_number / self.frame_rate
+
+
 class PollStats(NamedTuple):
     """What the reader thread measured (round trips in milliseconds)."""
 
@@ -213,8 +240,7 @@ class AuroraTracker:
         self._stop_event = threading.Event()
         self._thread: Optional[threading.Thread] = None
         self._round_trips: List[float] = []
-        self._offset: Optional[float] = None
-        self._offset_at = 0.0
+        self._frame_clock = FrameClock(settings.frame_rate)
         self._polls = self._frames = self._bad = 0
 
     @classmethod
@@ -281,7 +307,7 @@ class AuroraTracker:
         self._state = "tracking"
         self._failure = None
         self._latest = None
-        self._offset = None
+        self._frame_clock = FrameClock(self.settings.frame_rate)
         self._stop_event.clear()
         self._thread = threading.Thread(target=self._read_loop, name="aurora-reader", daemon=True)
         self._thread.start()
@@ -417,20 +443,8 @@ class AuroraTracker:
             self._frames += 1
             self._latest = TrackerFrame(received, entry.frame, tuple(map(float, entry.quaternion)),
                                         tuple(map(float, entry.position)), float(entry.error), status,
-                                        entry.port_status, self._frame_time(entry.frame, received))
+                                        entry.port_status, self._frame_clock.time(entry.frame, received))
             self._new_frame.notify_all()
-
-    def _frame_time(self, frame_number: int, received: float) -> float:
-        """Host time of a frame: frame clock plus the smallest offset seen (allowing clock drift)."""
-        sample = received - frame_number / self.settings.frame_rate
-        if self._offset is None:
-            self._offset = sample
-        else:
-            # The offset may only grow by the clocks' drift; any earlier arrival lowers it.
-            allowed = self._offset + CLOCK_DRIFT * (received - self._offset_at)
-            self._offset = min(allowed, sample)
-        self._offset_at = received
-        return self._offset + frame_number / self.settings.frame_rate
 
     def _fail(self, exc: BackendError) -> None:
         error = self._error(exc, "reading frames")

@@ -228,6 +228,11 @@ class SerialBackend:
         except BackendError as exc:
             if exc.kind == "vanished":
                 raise
+            if exc.kind == "device":
+                # ERROR0C: still tracking for a host that died without TSTOP.
+                self.okay("TSTOP")
+                self.okay("INIT")
+                return
         # No sensible answer at 9600 baud: the device may still run at another rate
         # from a previous session. A break resets it to 9600 (NDI API guide, RESET).
         self._buffer = b""
@@ -301,12 +306,12 @@ class NdicapiBackend:
         api = self._ndicapy
         try:
             self._command("INIT:")
-        except BackendError:
-            try:
-                api.ndiRESET(self._device)
-            except OSError as exc:
-                raise BackendError("timeout", f"no reply to INIT and no RESET after a break: {exc}") from exc
-            self._command("INIT:")
+        except BackendError as exc:
+            if exc.kind == "device":  # still tracking for a host that died without TSTOP
+                self._command("TSTOP:")
+                self._command("INIT:")
+            else:
+                self._reset_and_init()
         if self.settings.baud != 9600:
             self._command(f"COMM:{ndi.comm_args(self.settings.baud)}")
         firmware = api.ndiVER(self._device, 0)
@@ -329,6 +334,14 @@ class NdicapiBackend:
         self._command("PHSR:04")
         handles = [api.ndiGetPHSRHandle(self._device, i) for i in range(api.ndiGetPHSRNumberOfHandles(self._device))]
         return firmware, handles
+
+    def _reset_and_init(self) -> None:
+        """Serial break, RESET, INIT (ndicapi's ndiRESET waits up to 5 s for RESET)."""
+        try:
+            self._ndicapy.ndiRESET(self._device)
+        except OSError as exc:
+            raise BackendError("timeout", f"no reply to INIT and no RESET after a serial break: {exc}") from exc
+        self._command("INIT:")
 
     def select(self, handle: int) -> None:
         """The handle :meth:`poll` reports (ndicapi is asked per handle)."""

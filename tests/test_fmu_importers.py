@@ -51,6 +51,8 @@ def test_libcosim_runs_the_fmi2_fmu():
 @pytest.mark.parametrize("version", [2, 3])
 def test_rebuild_from_the_fmu_sources_gives_the_same_trajectory(version, tmp_path):
     from fmpy.build import build_platform_binary
+    assert shutil.which("cmake"), ("fmpy.build.build_platform_binary needs cmake "
+                                   "(apt install cmake, or pip install cmake)")
     folder = tmp_path / "fmu"
     shutil.copytree(unzipped(version), folder)
     shutil.rmtree(folder / "binaries")

@@ -106,3 +106,32 @@ def test_emulator_prints_its_ports_first_serves_and_stops_on_sigterm(tmp_path):
     assert vents[0].detail == "watchdog"
     # Watchdog timeout 0.1 s after the last command (sent ~0.3 s before armed_until).
     assert armed_until - 0.3 + 0.1 - 0.02 <= vents[0].monotonic <= armed_until
+
+
+def test_a_killed_host_loses_at_most_a_fraction_of_a_second_and_leaves_no_emulator(tmp_path):
+    from rig_hil_runs import hil_command, write_config
+
+    proc = subprocess.Popen(hil_command(tmp_path, *BASE, "--duration", "20", config=write_config(tmp_path)),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env())
+    live = tmp_path / "live.csv"
+    deadline = time.monotonic() + 30
+    while not (live.exists() and live.read_text().count("\n") > 20) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    rows_then = live.read_text().count("\n") - 1
+    time.sleep(1.0)
+    proc.kill()  # SIGKILL: no handler, no clean-up at all
+    proc.communicate(timeout=10)
+    rows = [line for line in live.read_text().splitlines()[1:] if line]
+    # 1 s at 100 Hz is 100 rows; rows are flushed at least every 0.1 s (10 rows),
+    # and the tail row may be cut: at most 0.1 s + a row lost, with 0.05 s of slack.
+    assert len(rows) - rows_then >= 100 - 10 - 1 - 5
+    # The emulator notices that its parent is gone, vents and exits.
+    events_path = tmp_path / "emulator_events.jsonl"
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline:
+        kinds = [e.kind for e in read_event_log(events_path)]
+        if "stopped" in kinds:
+            break
+        time.sleep(0.05)
+    assert "parent_gone" in kinds and "stopped" in kinds
+    assert "vent" in kinds  # device watchdog or the emulator's exit vent

@@ -26,7 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import random
+import os
 import select
 import signal
 import sys
@@ -140,7 +140,6 @@ class RigEmulator:
         self.events = EventLog(event_stream)
         self._physics_factory = physics or self._fmu_physics
         self._clock = clock
-        self._rng = random.Random(options.seed)
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
         self._ports: dict = {}
@@ -149,7 +148,6 @@ class RigEmulator:
         self._physics = None
         self._t0 = 0.0
         self._steps = 0
-        self._frame_index = -1
         self._fault_pending = dict(options.faults.active())
         self._stalled = False
         self._vents_seen = 0
@@ -241,13 +239,23 @@ class RigEmulator:
         self.stop()
 
     # -- serving ------------------------------------------------------
-    def serve(self, stop: Optional[threading.Event] = None) -> None:
-        """Serve both devices and run the physics until ``stop`` (or :meth:`stop`) is set."""
+    def serve(self, stop: Optional[threading.Event] = None, parent_pid: Optional[int] = None) -> None:
+        """Serve both devices and run the physics until ``stop`` (or :meth:`stop`) is set.
+
+        With ``parent_pid``, also stop when that process is gone (the emulator
+        was re-parented), so a host killed with SIGKILL leaves no emulator behind.
+        """
         stop = stop or self._stop
         step = self.options.physics_step
+        next_parent_check = 0.0
         try:
             while not (stop.is_set() or self._stop.is_set()):
                 now = self._clock()
+                if parent_pid is not None and now >= next_parent_check:
+                    next_parent_check = now + 0.2
+                    if os.getppid() != parent_pid:
+                        self.events.add("parent_gone", now - self._t0, str(parent_pid))
+                        break
                 t = now - self._t0
                 self._inject_due_faults(t)
                 self._serve_pressure(now, t)
@@ -264,8 +272,7 @@ class RigEmulator:
             self.events.add("error", self.now(), self.error)
             raise
         finally:
-            if stop.is_set() or self._stop.is_set() or self.error:
-                self.close()
+            self.close()
 
     def _serve_pressure(self, now: float, t: float) -> None:
         port = self._ports["pressure"]
@@ -378,6 +385,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="FMU communication step [s] (default 0.001)")
     parser.add_argument("--realtime", action="store_true",
                         help="serve under SCHED_FIFO (needs root or CAP_SYS_NICE; warns otherwise)")
+    parser.add_argument("--exit-with-parent", action="store_true",
+                        help="stop when the process that started the emulator is gone")
     parser.add_argument("--events", metavar="PATH",
                         help="append every event (faults injected, vents and why) to PATH as JSON lines")
     faults = parser.add_argument_group("fault injection (times in s after the emulator starts serving)")
@@ -453,7 +462,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         else:
             print(f"pressure controller on {ports.pressure_port}\nNDI Aurora on {ports.tracker_port}\n"
                   "serving; Ctrl-C to stop", flush=True)
-        emulator.serve(stop)
+        emulator.serve(stop, parent_pid=os.getppid() if args.exit_with_parent else None)
     except Exception as exc:  # noqa: BLE001 -- reported, exit code says it failed
         print(f"rig_emulator: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1

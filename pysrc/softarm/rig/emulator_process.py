@@ -48,7 +48,7 @@ class EmulatorProcess:
 
     def start(self) -> EmulatorPorts:
         """Start the child and return its ports (raises :class:`EmulatorError`)."""
-        command = [sys.executable, "-m", "softarm.rig.emulator", "--json", *self.args]
+        command = [sys.executable, "-m", "softarm.rig.emulator", "--json", "--exit-with-parent", *self.args]
         # Its own session: a Ctrl-C in the terminal reaches the HIL process only, which
         # vents first and then stops the emulator (not the other way round).
         self.process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,

@@ -12,12 +12,13 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 
 import casadi as ca
+import pymoca
 
 from .ode import ExplicitOde
 from .units import BASE_UNITS, base_units
 from .variables import FmuVariable
 
-GENERATION_TOOL = "softarm.exporter (pymoca 0.12.0, CasADi 3.7.2)"
+GENERATION_TOOL = f"softarm.exporter (pymoca {pymoca.__version__}, CasADi {ca.__version__})"
 VENDOR = "softarm.exporter"
 
 

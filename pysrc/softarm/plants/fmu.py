@@ -222,7 +222,7 @@ class FmuPlant:
         common = dict(guid=md.guid, unzipDirectory=self.unzip_dir,
                       modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName=self.instance_name)
-        self._t0, self._k, self._t = float(start_time), 0, float(start_time)
+        self._t0 = self._t = float(start_time)
         try:
             if self.fmi_version == 2:
                 fmu = fmi2.FMU2Slave(**common)

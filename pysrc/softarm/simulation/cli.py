@@ -91,6 +91,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return fail(PROG, exc)
     except ValueError as exc:  # e.g. an FMU without the plant's parameters
         return fail(PROG, exc)
+    except KeyboardInterrupt:
+        # Outside the loop (loading, or writing the files): every file is
+        # written atomically, so each one is either complete or absent.
+        return fail(PROG, "interrupted outside the simulation loop; result files are complete or absent",
+                    EXIT_INTERRUPTED)
     if args.json:
         print(json.dumps(finite_or_none(summary(result, scenario, files)), allow_nan=False, default=str))
     if result.completed:

@@ -386,3 +386,34 @@ def test_a_device_left_tracking_by_a_dead_host_is_stopped_first(server, device, 
     assert tracker.start().status is FrameStatus.OK
     tracker.close()
     assert list(device.commands)[4:7] == ["INIT", "TSTOP", "INIT"]
+
+
+def test_frame_clock_stamps_give_the_velocity_estimate_of_exact_stamps():
+    # Sine of eq. (37) sampled at 40 Hz with 0.035 rad noise, arriving after a uniform
+    # 0-12.5 ms polling delay; alpha-beta filter read at 100 Hz. Stamping frames with
+    # FrameClock gives the velocity error of exact measurement times (to 2 %), and a
+    # smaller one than stamping them with their arrival (by more than 5 %; measured 12 %).
+    from softarm.rig.tracker import FrameClock
+    from softarm.rig.velocity import AlphaBetaFilter
+    rng = np.random.default_rng(0)
+    n = 40 * 60
+    measured_at = np.arange(1, n + 1) / 40.0
+    z = 0.5 * np.sin(measured_at) + rng.normal(0.0, 0.035, n)
+    arrival = measured_at + rng.uniform(0.0, 0.0125, n) + 0.0006
+    clock = FrameClock(40.0)
+    frame_clock = np.array([clock.time(k + 1, a) for k, a in enumerate(arrival)])
+
+    def velocity_rms(stamps):
+        f = AlphaBetaFilter(0.5, 0.1)
+        f.reset(stamps[0], z[0])
+        k, errors = 1, []
+        for tick in np.arange(arrival[1], measured_at[-1], 0.01):
+            while k < n and arrival[k] <= tick:
+                f.update(stamps[k], z[k])
+                k += 1
+            errors.append(f.predict(tick).qd - 0.5 * np.cos(tick))
+        return np.sqrt(np.mean(np.square(errors[500:])))
+
+    exact, by_clock, by_arrival = velocity_rms(measured_at), velocity_rms(frame_clock), velocity_rms(arrival)
+    assert by_clock == pytest.approx(exact, rel=0.02)
+    assert by_clock < 0.95 * by_arrival

@@ -40,9 +40,13 @@ def include_dirs(fmi_version: int) -> list[Path]:
 
 
 def compile_binary(fmi_version: int, output: Path, platform: str = "linux64",
-                   extra_sources: tuple[Path, ...] = (), shared: bool = True) -> Path:
-    """Compile runtime + fixture into ``output``; raise with the compiler's output on failure."""
-    sources = [*runtime.runtime_sources(fmi_version), MODEL_C, *extra_sources]
+                   extra_sources: tuple[Path, ...] = (), shared: bool = True,
+                   model_c: Path = MODEL_C) -> Path:
+    """Compile runtime + fixture into ``output``; raise with the compiler's output on failure.
+
+    Any compiler message (warnings included) counts as a failure.
+    """
+    sources = [*runtime.runtime_sources(fmi_version), model_c, *extra_sources]
     command = runtime.build_command(platform, sources, include_dirs(fmi_version), output,
                                     extra_flags=STRICT_FLAGS)
     if not shared:  # a C harness linked with the runtime into an executable
@@ -54,10 +58,10 @@ def compile_binary(fmi_version: int, output: Path, platform: str = "linux64",
     return output
 
 
-def build_fmu(fmi_version: int, folder: Path) -> Path:
+def build_fmu(fmi_version: int, folder: Path, model_c: Path = MODEL_C) -> Path:
     """The fixture FMU (ME and CS, linux64 binary) for one FMI version."""
     folder.mkdir(parents=True, exist_ok=True)
-    binary = compile_binary(fmi_version, folder / f"{MODEL_IDENTIFIER}.so")
+    binary = compile_binary(fmi_version, folder / f"{MODEL_IDENTIFIER}.so", model_c=model_c)
     fmu = folder / f"{MODEL_IDENTIFIER}_fmi{fmi_version}.fmu"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
         z.write(FIXTURE_DIR / f"modelDescription_fmi{fmi_version}.xml", "modelDescription.xml")
@@ -70,18 +74,29 @@ def needs_gcc():
         pytest.skip("gcc is not installed")
 
 
+# Each test module that imports the fixtures below gets its own copy of
+# them, so the FMUs are cached here to build them once per session.
+_BUILT: dict[int, Path] = {}
+
+
+def _session_fmu(fmi_version: int, tmp_path_factory) -> Path:
+    needs_gcc()
+    if fmi_version not in _BUILT or not _BUILT[fmi_version].exists():
+        _BUILT[fmi_version] = build_fmu(fmi_version,
+                                        tmp_path_factory.mktemp(f"runtime_fmi{fmi_version}"))
+    return _BUILT[fmi_version]
+
+
 @pytest.fixture(scope="session")
 def fmu2(tmp_path_factory) -> Path:
     """Path of the FMI 2.0 fixture FMU (built once per test session)."""
-    needs_gcc()
-    return build_fmu(2, tmp_path_factory.mktemp("runtime_fmi2"))
+    return _session_fmu(2, tmp_path_factory)
 
 
 @pytest.fixture(scope="session")
 def fmu3(tmp_path_factory) -> Path:
     """Path of the FMI 3.0 fixture FMU (built once per test session)."""
-    needs_gcc()
-    return build_fmu(3, tmp_path_factory.mktemp("runtime_fmi3"))
+    return _session_fmu(3, tmp_path_factory)
 
 
 class LogCollector:

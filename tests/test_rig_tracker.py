@@ -1,5 +1,6 @@
 """AuroraTracker: settings, life cycle, frames and every failure, over real pseudo-terminals."""
 
+import importlib.util
 import math
 import socket
 import threading
@@ -16,7 +17,7 @@ from softarm.rig.tracker import AuroraTracker, FrameStatus, TrackerError, Tracke
 
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
 BACKENDS = ["pyserial", pytest.param("ndicapi", marks=pytest.mark.skipif(
-    pytest.importorskip("importlib").util.find_spec("ndicapy") is None, reason="ndicapi not installed"))]
+    importlib.util.find_spec("ndicapy") is None, reason="ndicapi not installed"))]
 
 
 def ramp(t):

@@ -99,12 +99,24 @@ class NdiDeviceError(RuntimeError):
         super().__init__(f"NDI device replied ERROR{code:02X}{where}: {what}")
 
 
-def crc16(data: bytes, crc: int = 0) -> int:
-    """CRC-16/ARC of ``data`` (continue a running CRC by passing ``crc``)."""
-    for byte in data:
-        crc ^= byte
+def _crc_table() -> Tuple[int, ...]:
+    table = []
+    for byte in range(256):
+        crc = byte
         for _ in range(8):
             crc = (crc >> 1) ^ 0xA001 if crc & 1 else crc >> 1
+        table.append(crc)
+    return tuple(table)
+
+
+_CRC_TABLE = _crc_table()
+
+
+def crc16(data: bytes, crc: int = 0) -> int:
+    """CRC-16/ARC of ``data`` (continue a running CRC by passing ``crc``)."""
+    table = _CRC_TABLE
+    for byte in data:
+        crc = (crc >> 8) ^ table[(crc ^ byte) & 0xFF]
     return crc
 
 

@@ -59,6 +59,12 @@ def test_compile_flags_per_platform():
                        "-Wall", "-Iinc", "a.c", "b.c", "-o", "out.so", "-lm"]
 
 
+def test_log_categories_match_the_c_table():
+    source = (runtime.RUNTIME_DIR / "instance.c").read_text()
+    table = source.split("RT_LOG_CATEGORY_NAMES[LOG_NUM_CATEGORIES] = {")[1].split("};")[0]
+    assert re.findall(r'"(\w+)"', table) == [name for name, _ in runtime.LOG_CATEGORIES]
+
+
 # ---- compiling ----
 
 

@@ -50,6 +50,20 @@ _PLATFORM_FLAGS = {
 
 _BINARY_SUFFIX = {"linux64": ".so", "win64": ".dll"}
 
+#: The log categories the runtime uses (``RT_LOG_CATEGORY_NAMES`` in
+#: instance.c), with descriptions for modelDescription.xml's LogCategories.
+#: Status categories are always on; ``loggingOn`` / SetDebugLogging switch
+#: ``logEvents`` and ``logAll`` (and any category named explicitly).
+LOG_CATEGORIES = (
+    ("logEvents", "Mode changes: instantiation, initialization"),
+    ("logStatusWarning", "Messages with status Warning"),
+    ("logStatusDiscard", "Messages with status Discard"),
+    ("logStatusError", "Messages with status Error: invalid calls, values, parameters, "
+                       "integrator failures"),
+    ("logStatusFatal", "Messages with status Fatal"),
+    ("logAll", "All other messages"),
+)
+
 _LINK_LIBRARIES = ("-lm",)
 
 
@@ -200,6 +214,7 @@ def build_command(
 
 __all__ = [
     "RUNTIME_DIR",
+    "LOG_CATEGORIES",
     "runtime_sources",
     "runtime_headers",
     "fmi_headers",

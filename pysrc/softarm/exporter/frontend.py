@@ -225,11 +225,12 @@ def load(library_dir: Path, model_name: str, state_events: str = "error") -> Fla
     return flat_model
 
 
-def _translate(model, flat_class, messages, causality, model_name, model_class, hash_):
+def _symbol_table(model):
+    """MX inputs of the flat model and matching scalar SX symbols, by role."""
     groups = [("state", model.states), ("algebraic", model.alg_states),
-              ("parameter", model.parameters), ("constant", model.constants)]
-    if model.inputs:  # pymoca finds these only for plain `input Real` declarations
-        groups.append(("algebraic", model.inputs))
+              ("parameter", model.parameters), ("constant", model.constants),
+              # pymoca finds inputs only for plain `input Real` declarations
+              ("algebraic", model.inputs)]
     mx_in, sx_in, entries = [model.time], [ca.SX.sym("time")], []
     for role, group in groups:
         for var in group:
@@ -239,72 +240,85 @@ def _translate(model, flat_class, messages, causality, model_name, model_class, 
             mx_in.append(var.symbol)
             sx_in.append(ca.reshape(ca.vertcat(*syms), *shape))
             entries.append((role, var, names, syms))
-    for der in model.der_states:
+    derivatives = {}
+    for state, der in zip(model.states, model.der_states):
         mx_in.append(der.symbol)
         sx_in.append(ca.SX.sym(der.symbol.name()))
+        derivatives[state.symbol.name()] = sx_in[-1]
+    return mx_in, sx_in, entries, derivatives
 
+
+def _to_sx(model, mx_in, sx_in, entries):
+    """Residuals, initial residuals and symbolic bindings, all in SX.
+
+    Expanding one MX function to SX simplifies as it goes (``x - x`` becomes
+    0), which is what the zero-residual check in :mod:`.ode` relies on.
+    """
     bindings = []
-    for role, var, names, _ in entries:
+    for _, var, _, _ in entries:
         for attr in ("value", "start"):
             raw = getattr(var, attr)
             if isinstance(raw, ca.MX) and not raw.is_constant():
-                bindings.append(ca.reshape(raw, -1, 1) if raw.numel() > 1 else raw)
+                bindings.append(ca.reshape(raw, -1, 1))
             else:
                 bindings.append(ca.MX.zeros(var.symbol.numel(), 1))
-    equations = [ca.reshape(e, -1, 1) for e in model.equations]
-    initial = [ca.reshape(e, -1, 1) for e in model.initial_equations]
-    mx_out = [ca.vertcat(*equations) if equations else ca.MX(0, 1),
-              ca.vertcat(*initial) if initial else ca.MX(0, 1), *bindings]
-    function = ca.Function("flat", mx_in, mx_out, {"allow_free": False}).expand()
-    out = function(*sx_in)
-    residuals, initial_residuals, bound = out[0], out[1], out[2:]
 
-    symbols = flat_class.symbols
-    variables, constants = [], {}
+    def column(expressions):
+        parts = [ca.reshape(e, -1, 1) for e in expressions]
+        return ca.vertcat(*parts) if parts else ca.MX(0, 1)
+    function = ca.Function("flat", mx_in, [column(model.equations),
+                                           column(model.initial_equations), *bindings],
+                           {"allow_free": False}).expand()
+    out = function(*sx_in)
+    return out[0], out[1], out[2:]
+
+
+def _texts(residuals, mx_equations):
+    """Pair every scalar residual with the text of the equation it came from."""
+    texts = [str(e) for e in mx_equations for _ in range(e.numel())]
+    return [(residuals[i], texts[i]) for i in range(residuals.numel())]
+
+
+def _translate(model, flat_class, messages, causality, model_name, model_class, hash_):
+    mx_in, sx_in, entries, derivatives = _symbol_table(model)
+    residuals, initial_residuals, bound = _to_sx(model, mx_in, sx_in, entries)
+    variables, constant_syms, constant_values = [], [], []
     for number, (role, var, names, syms) in enumerate(entries):
         value_expr, start_expr = bound[2 * number], bound[2 * number + 1]
         numbers = _as_numbers(var.value, len(names))
         starts = _as_numbers(var.start, len(names))
         base = var.symbol.name()
-        symbol = symbols.get(base)
+        declared = flat_class.symbols.get(base)
         for i, (name, sym) in enumerate(zip(names, syms)):
-            value = numbers[i] if numbers is not None else (
-                None if role != "parameter" and role != "constant" else value_expr[i])
+            value = numbers[i] if numbers is not None else value_expr[i]
             if role == "constant":
-                constants[name] = (sym, value)
+                if numbers is None or not math.isfinite(value):
+                    raise ExportError(model_name, f"constant {name} has no numeric value")
+                constant_syms.append(sym)
+                constant_values.append(value)
                 continue
-            start = starts[i] if starts is not None else start_expr[i]
             variables.append(Variable(
                 name=name, symbol=sym,
                 role="input" if causality.get(base) == "input" else role,
                 output=causality.get(base) == "output",
                 type={bool: "Boolean", int: "Integer"}.get(var.python_type, "Real"),
-                value=value, start=start, fixed=bool(var.fixed),
-                unit=str(_primary(getattr(symbol, "unit", None), "") or ""),
-                description=str(getattr(symbol, "comment", "") or "")))
+                value=value if role == "parameter" else None,
+                start=starts[i] if starts is not None else start_expr[i],
+                fixed=bool(var.fixed),
+                unit=str(_primary(getattr(declared, "unit", None), "") or ""),
+                description=str(getattr(declared, "comment", "") or "")))
     _check_causality(model_name, variables, causality)
-    derivatives = {}
-    for state, der, sx in zip(model.states, model.der_states, sx_in[-len(model.der_states):] if model.der_states else []):
-        derivatives[state.symbol.name()] = sx
-
-    def texted(residual_vector, mx_list):
-        texts = []
-        for e in mx_list:
-            texts += [str(e)] * e.numel()
-        return [(residual_vector[i], texts[i]) for i in range(residual_vector.numel())]
-
-    eqs = texted(residuals, model.equations)
-    inits = texted(initial_residuals, model.initial_equations)
-    if constants:
-        syms = [s for s, _ in constants.values()]
-        vals = [v if v is not None else 0.0 for _, v in constants.values()]
-        subst = lambda e: ca.substitute(e, ca.vertcat(*syms), ca.vertcat(*vals))
-        eqs = [(subst(r), t) for r, t in eqs]
-        inits = [(subst(r), t) for r, t in inits]
+    equations = _texts(residuals, model.equations)
+    initial = _texts(initial_residuals, model.initial_equations)
+    if constant_syms:
+        def substitute(pairs):
+            return [(ca.substitute(r, ca.vertcat(*constant_syms), ca.DM(constant_values)), t)
+                    for r, t in pairs]
+        equations, initial = substitute(equations), substitute(initial)
     return _lift_checks(FlatModel(
         name=model_name, description=model_class.comment or "", time=sx_in[0],
-        variables=variables, derivatives=derivatives, equations=eqs,
-        initial_equations=inits, checks=[],
+        variables=variables, derivatives=derivatives, equations=equations,
+        initial_equations=initial, checks=[],
         experiment=_experiment(model_class.annotation),
         documentation=_documentation(model_class.annotation), source_hash=hash_), messages)
 

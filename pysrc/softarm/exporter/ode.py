@@ -11,6 +11,7 @@ nonlinear algebraic loops.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -75,8 +76,8 @@ def _free_parameters(flat: FlatModel):
     """Split parameters into free ones and dependent ones (substituted away)."""
     free, dependent = [], []
     for var in flat.of_role("parameter"):
-        if var.value is None:
-            if isinstance(var.start, (int, float)):
+        if var.value is None or (isinstance(var.value, float) and math.isnan(var.value)):
+            if isinstance(var.start, (int, float)) and math.isfinite(var.start):
                 var.value = float(var.start)  # MLS 4.4.4: start is then the value
             else:
                 raise ExportError(flat.name, f"parameter {var.name} has no value")
@@ -114,77 +115,94 @@ def _check_regular(flat, jac, defaults, block_names, what):
                           f"{', '.join(block_names)} at the default parameter values")
 
 
-def _solve_system(flat, residuals, unknowns, names, what, defaults=None):
-    """Sort ``residuals(unknowns) = 0`` block-triangularly and solve each linear block."""
+def _blocks(sparsity: ca.Sparsity):
+    """Diagonal blocks (rows, columns) of the block-triangular form and, for
+    each block, the other blocks whose unknowns it uses."""
+    _, rowperm, colperm, rowblock, colblock, _, _ = sparsity.btf()
+    blocks = [(list(rowperm[rowblock[b]:rowblock[b + 1]]),
+               list(colperm[colblock[b]:colblock[b + 1]])) for b in range(len(rowblock) - 1)]
+    column_block = {col: b for b, (_, cols) in enumerate(blocks) for col in cols}
+    row_block = {row: b for b, (rows, _) in enumerate(blocks) for row in rows}
+    needs = [set() for _ in blocks]
+    for row, col in zip(*sparsity.get_triplet()):
+        if column_block[col] != row_block[row]:
+            needs[row_block[row]].add(column_block[col])
+    return blocks, needs
+
+
+def _check_equations(flat, residuals, unknowns, names, what):
     n = len(unknowns)
     if len(residuals) != n:
         raise ExportError(flat.name, f"unbalanced {what}: {len(residuals)} equations for "
                           f"{n} unknowns ({', '.join(names)})")
-    if n == 0:
-        return {}
-    r = ca.vertcat(*[e for e, _ in residuals])
-    v = ca.vertcat(*unknowns)
     for e, text in residuals:
         if not _depends(e, unknowns):
             kind = "identically zero residual" if ca.is_equal(ca.simplify(e), 0) else \
                 "equation determines no unknown (redundant or inconsistent)"
             raise ExportError(flat.name, f"{kind} in the {what} (for example a modifier "
                               "binding a name to itself, such as seg(u = u))", text)
-    sparsity = ca.jacobian_sparsity(r, v)
-    if ca.sprank(sparsity) < n:
+
+
+def _solve_system(flat, residuals, unknowns, names, what, defaults=None):
+    """Sort ``residuals(unknowns) = 0`` block-triangularly and solve each linear block.
+
+    Returns
+    -------
+    dict
+        Unknown's symbol name -> its solution (an expression of the knowns).
+    """
+    _check_equations(flat, residuals, unknowns, names, what)
+    if not unknowns:
+        return {}
+    sparsity = ca.jacobian_sparsity(ca.vertcat(*[e for e, _ in residuals]),
+                                    ca.vertcat(*unknowns))
+    if ca.sprank(sparsity) < len(unknowns):
         raise ExportError(flat.name, f"structurally singular {what}: the equations do not "
                           f"determine all of {', '.join(names)}")
-    _, rowperm, colperm, rowblock, colblock, _, _ = sparsity.btf()
-    blocks = [(list(rowperm[rowblock[b]:rowblock[b + 1]]),
-               list(colperm[colblock[b]:colblock[b + 1]])) for b in range(len(rowblock) - 1)]
-    owner = {col: b for b, (_, cols) in enumerate(blocks) for col in cols}
-    incidence = sparsity.get_triplet()
-    needs = [set() for _ in blocks]
-    row_block = {row: b for b, (rows, _) in enumerate(blocks) for row in rows}
-    for row, col in zip(*incidence):
-        if owner[col] != row_block[row]:
-            needs[row_block[row]].add(owner[col])
+    blocks, needs = _blocks(sparsity)
     solved_syms, solved_exprs, done = [], [], set()
     while len(done) < len(blocks):
         ready = [b for b in range(len(blocks)) if b not in done and needs[b] <= done]
+        if not ready:  # cannot happen for a block-triangular form; never loop forever
+            raise ExportError(flat.name, f"cannot order the blocks of the {what}")
         for b in ready:
             rows, cols = blocks[b]
-            block_vars = [unknowns[c] for c in cols]
             block_res = ca.vertcat(*[residuals[i][0] for i in rows])
             if solved_syms:
                 block_res = ca.substitute(block_res, ca.vertcat(*solved_syms),
                                           ca.vertcat(*solved_exprs))
+            block_vars = [unknowns[c] for c in cols]
+            block_names = [names[c] for c in cols]
             bv = ca.vertcat(*block_vars)
             jac = ca.jacobian(block_res, bv)
             if ca.depends_on(jac, bv):
-                eqs = "\n  ".join(residuals[i][1] for i in rows)
-                raise ExportError(flat.name, "nonlinear algebraic loop in the "
-                                  f"{what} for {', '.join(names[c] for c in cols)} "
-                                  "is not supported", eqs)
-            _check_regular(flat, jac, defaults or {}, [names[c] for c in cols], what)
+                raise ExportError(flat.name, f"nonlinear algebraic loop in the {what} for "
+                                  f"{', '.join(block_names)} is not supported",
+                                  "\n  ".join(residuals[i][1] for i in rows))
+            _check_regular(flat, jac, defaults or {}, block_names, what)
+            # Linear: r(v) = J v + r(0) = 0.
             rest = ca.substitute(block_res, bv, ca.SX.zeros(bv.shape))
             solution = -rest / jac if len(cols) == 1 else ca.solve(jac, -rest)
             solved_syms += block_vars
             solved_exprs += [solution[i] for i in range(len(cols))]
             done.add(b)
-    return {unknowns[i].name(): e for i, e in zip(range(n), _in_order(unknowns, solved_syms, solved_exprs))}
+    return {s.name(): e for s, e in zip(solved_syms, solved_exprs)}
 
 
-def _in_order(unknowns, syms, exprs):
-    by_name = {s.name(): e for s, e in zip(syms, exprs)}
-    return [by_name[u.name()] for u in unknowns]
+def _initial_states(flat, states, free_names, resolved):
+    """x0 as expressions of the free parameters.
 
-
-def _initial_states(flat, states, free_syms, dep_syms, dep_exprs):
-    def resolved(expr):
-        return ca.substitute(ca.SX(expr), ca.vertcat(*dep_syms), ca.vertcat(*dep_exprs)) \
-            if dep_syms else ca.SX(expr)
+    Without initial equations x0 is the states' start values. With them, the
+    initial equations plus ``x = start`` for every state that is ``fixed`` or
+    not mentioned must form a linear system in the states.
+    """
     xs = [v.symbol for v in states]
-    starts = [resolved(v.start if v.start is not None else 0.0) for v in states]
+    state_names = {v.name for v in states}
+    starts = [resolved(ca.SX(v.start if v.start is not None else 0.0)) for v in states]
     equations = [(resolved(e), t) for e, t in flat.initial_equations]
     for e, text in equations:
-        extra = [s.name() for s in ca.symvar(e)
-                 if not any(ca.is_equal(s, k) for k in xs + free_syms)]
+        extra = sorted(s.name() for s in ca.symvar(e)
+                       if s.name() not in state_names | free_names)
         if extra:
             raise ExportError(flat.name, "initial equations may involve only states and "
                               f"parameters, not {', '.join(extra)}", text)
@@ -199,7 +217,7 @@ def _initial_states(flat, states, free_syms, dep_syms, dep_exprs):
     else:
         x0 = starts
     for v, e in zip(states, x0):
-        if any(not any(ca.is_equal(s, k) for k in free_syms) for s in ca.symvar(e)):
+        if any(s.name() not in free_names for s in ca.symvar(e)):
             raise ExportError(flat.name, f"start value of state {v.name} depends on "
                               "something other than parameters")
     return _column(x0)
@@ -227,10 +245,10 @@ def to_ode(flat: FlatModel) -> ExplicitOde:
     ders = [flat.derivatives[v.name] for v in states]
     unknowns = ders + [v.symbol for v in algebraics]
     names = [f"der({v.name})" for v in states] + [v.name for v in algebraics]
-    allowed = ders + [v.symbol for v in flat.variables if v.role != "parameter"] \
-        + [v.symbol for v in free] + [flat.time]
+    allowed = {s.name() for s in ders + [flat.time]} | {v.name for v in free} | \
+        {v.name for v in flat.variables if v.role != "parameter"}
     for e, text in residuals:
-        stray = [s.name() for s in ca.symvar(e) if not any(ca.is_equal(s, a) for a in allowed)]
+        stray = sorted(s.name() for s in ca.symvar(e) if s.name() not in allowed)
         if stray:
             raise ExportError(flat.name, f"equation refers to unknown symbols {stray}", text)
     defaults = {v.name: float(v.value) for v in free}
@@ -238,7 +256,7 @@ def to_ode(flat: FlatModel) -> ExplicitOde:
     xdot = _column(solution[d.name()] for d in ders)
     y = _column(solution[v.symbol.name()] if v.role == "algebraic" else v.symbol
                 for v in outputs)
-    x0 = _initial_states(flat, states, [v.symbol for v in free], dep_syms, dep_exprs)
+    x0 = _initial_states(flat, states, {v.name for v in free}, resolved)
     checks = _column(resolved(c) for c, _ in flat.checks)
     return ExplicitOde(flat=flat, t=flat.time, states=states, inputs=inputs,
                        parameters=free, outputs=outputs, xdot=xdot, y=y, x0=x0,

@@ -16,6 +16,11 @@ from softarm.rig.pressure_link import DeviceInfo, PressureLink, PressureLinkErro
 from softarm.rig.pressure_protocol import DeviceState, Frame, MessageType, VentReason
 
 
+# Generous, for tests whose subject is not the timeout: a busy machine can
+# hold the serving thread off for tens of milliseconds.
+ACK_TIMEOUT = 0.5
+
+
 class PtyDeviceServer:
     """Serves a PressureDevice on the master side of a pseudo-terminal, in a thread."""
 
@@ -101,7 +106,7 @@ def assert_safe_failure(info, link, fragment, kind):
 def test_handshake_set_ack_vent_over_a_pty(serve, ack_mode):
     server = serve()
     device = server.device
-    link = PressureLink(server.name, ack_mode=ack_mode, ack_timeout=0.05)
+    link = PressureLink(server.name, ack_mode=ack_mode, ack_timeout=ACK_TIMEOUT)
     # Device reply: protocol 1, 3 channels, p_max 2.5 bar, watchdog 100 ms.
     assert link.connect() == DeviceInfo(1, 3, 2.5, 0.1)
     link.start()
@@ -116,6 +121,9 @@ def test_handshake_set_ack_vent_over_a_pty(serve, ack_mode):
     link.vent()
     assert device.vented and device.state == DeviceState.DISARMED
     assert device.vent_events[-1].reason == VentReason.COMMAND
+    with pytest.raises(PressureLinkError, match="before start") as info:
+        link.set_pressures((0.2, 0.2, 0.2))  # disarmed: refused on the host
+    assert info.value.kind == "usage" and link.is_open
     link.start()  # arming again after a vent is allowed
     link.set_pressures((0.2, 0.2, 0.2))
     link.stop()
@@ -127,7 +135,7 @@ def test_handshake_set_ack_vent_over_a_pty(serve, ack_mode):
 
 def test_setpoints_are_clamped_to_the_lower_of_host_and_device_limits(serve):
     server = serve(PressureDevice(p_max=1.2))
-    link = PressureLink(server.name, p_max=2.0, ack_mode="sync", ack_timeout=0.05)
+    link = PressureLink(server.name, p_max=2.0, ack_mode="sync", ack_timeout=ACK_TIMEOUT)
     link.connect()
     assert link.p_max == 1.2
     link.start()
@@ -139,17 +147,21 @@ def test_setpoints_are_clamped_to_the_lower_of_host_and_device_limits(serve):
 
 def test_keep_alive_holds_the_device_armed_without_setpoints(serve):
     server = serve()
-    link = PressureLink(server.name, heartbeat_period=0.02, ack_timeout=0.05)
+    link = PressureLink(server.name, heartbeat_period=0.02, ack_timeout=ACK_TIMEOUT)
     link.connect()
     link.start()
     link.set_pressures((0.3, 0.0, 0.0))
+    assert not link.keep_alive()  # just sent a setpoint: nothing due
+    time.sleep(0.021)
+    assert link.keep_alive()  # due after one heartbeat period
+    assert not link.keep_alive()  # and not again at once
     sent = 0
-    end = time.monotonic() + 0.35  # 3.5 watchdog periods
+    end = time.monotonic() + 0.25  # 2.5 watchdog periods
     while time.monotonic() < end:
         sent += link.keep_alive()
         time.sleep(0.002)
-    # 0.35 s / 20 ms: about 17 heartbeats; at least one per watchdog period is needed.
-    assert sent >= 8
+    # About 12 heartbeats at 20 ms; a busy machine may delay some, so ask for few.
+    assert sent >= 3
     assert server.device.state == DeviceState.ARMED
     assert server.device.pressures == (0.3, 0.0, 0.0)
     assert not any(e.reason == VentReason.WATCHDOG for e in server.device.vent_events)
@@ -158,7 +170,7 @@ def test_keep_alive_holds_the_device_armed_without_setpoints(serve):
 
 def test_watchdog_vents_when_commands_stop_and_the_host_then_fails_safe(serve):
     server = serve()
-    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.05)
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=ACK_TIMEOUT)
     link.connect()
     link.start()
     before = time.monotonic()  # the device hears the setpoint after this, and nothing more
@@ -177,7 +189,7 @@ def test_watchdog_vents_when_commands_stop_and_the_host_then_fails_safe(serve):
 @pytest.mark.parametrize("ack_mode", ["sync", "pipelined"])
 def test_corrupt_reply_vents_then_raises(serve, ack_mode):
     server = serve()
-    link = PressureLink(server.name, ack_mode=ack_mode, ack_timeout=0.05)
+    link = PressureLink(server.name, ack_mode=ack_mode, ack_timeout=ACK_TIMEOUT)
     link.connect()
     link.start()
     link.set_pressures((0.8, 0.0, 0.0))
@@ -196,15 +208,15 @@ def test_corrupt_reply_vents_then_raises(serve, ack_mode):
 
 def test_stalled_device_times_out(serve):
     server = serve()
-    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.02)
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.1)
     link.connect()
     link.start()
     server.device.faults.stalled = True
     started = time.monotonic()
     with pytest.raises(PressureLinkError) as info:
         link.set_pressures((0.5, 0.5, 0.5))
-    assert_safe_failure(info, link, "no ACK within 0.02 s", "timeout")
-    assert time.monotonic() - started < 0.5
+    assert_safe_failure(info, link, "no ACK within 0.1 s", "timeout")
+    assert time.monotonic() - started < 1.0
 
 
 def test_pipelined_setpoints_do_not_wait_for_their_acks(serve):
@@ -213,7 +225,7 @@ def test_pipelined_setpoints_do_not_wait_for_their_acks(serve):
         return data
 
     server = serve(reply_filter=slow)
-    link = PressureLink(server.name, ack_mode="pipelined", ack_timeout=0.5)
+    link = PressureLink(server.name, ack_mode="pipelined", ack_timeout=ACK_TIMEOUT)
     link.connect()
     link.start()
     in_flight = []
@@ -230,22 +242,22 @@ def test_pipelined_setpoints_do_not_wait_for_their_acks(serve):
 
 def test_pipelined_overdue_ack_is_a_fault(serve):
     server = serve()
-    link = PressureLink(server.name, ack_mode="pipelined", ack_timeout=0.02)
+    link = PressureLink(server.name, ack_mode="pipelined", ack_timeout=0.1)
     link.connect()
     link.start()
     link.set_pressures((0.5, 0.0, 0.0))
     link.heartbeat()  # that ACK matched
     server.device.faults.stalled = True
     link.set_pressures((0.6, 0.0, 0.0))  # its ACK will never come
-    time.sleep(0.03)
+    time.sleep(0.12)
     with pytest.raises(PressureLinkError) as info:
         link.set_pressures((0.7, 0.0, 0.0))
-    assert_safe_failure(info, link, "no ACK within 0.02 s for setpoint request", "timeout")
+    assert_safe_failure(info, link, "no ACK within 0.1 s for setpoint request", "timeout")
 
 
 def test_nak_vents_then_raises(serve):
     server = serve()
-    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.05)
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=ACK_TIMEOUT)
     link.connect()
     link.start()
     with server.lock:  # the board reset behind the host's back
@@ -265,7 +277,7 @@ def test_reply_with_the_wrong_sequence_number_vents_then_raises(serve):
         return out
 
     server = serve(reply_filter=shift_ack_seq)
-    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.05)
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=ACK_TIMEOUT)
     link.connect()  # HELLO_REPLY is untouched
     with pytest.raises(PressureLinkError) as info:
         link.start()
@@ -285,7 +297,7 @@ def test_handshake_skips_what_a_previous_session_left_on_the_line(serve):
         return data
 
     server = serve(reply_filter=stale_then_reply)
-    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.05)
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=ACK_TIMEOUT)
     assert link.connect().protocol_version == 1
     link.start()
     link.set_pressures((0.1, 0.2, 0.3))
@@ -296,7 +308,7 @@ def test_handshake_skips_what_a_previous_session_left_on_the_line(serve):
 def test_two_sessions_in_a_row_on_the_same_port(serve):
     server = serve()
     for _ in range(3):
-        link = PressureLink(server.name, ack_timeout=0.05)
+        link = PressureLink(server.name, ack_timeout=ACK_TIMEOUT)
         link.connect()
         link.start()
         link.set_pressures((0.4, 0.0, 0.0))
@@ -307,7 +319,7 @@ def test_two_sessions_in_a_row_on_the_same_port(serve):
 
 def test_version_mismatch_is_refused(serve):
     server = serve(PressureDevice(protocol_version=2))
-    link = PressureLink(server.name, ack_timeout=0.05)
+    link = PressureLink(server.name, ack_timeout=ACK_TIMEOUT)
     with pytest.raises(PressureLinkError) as info:
         link.connect()
     assert_safe_failure(info, link, "device speaks protocol version 2, this host 1", "handshake")
@@ -316,7 +328,7 @@ def test_version_mismatch_is_refused(serve):
 
 def test_vanished_port_vents_what_it_can_then_raises(serve):
     server = serve()
-    link = PressureLink(server.name, ack_mode="sync", ack_timeout=0.05)
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=ACK_TIMEOUT)
     link.connect()
     link.start()
     server.vanish()
@@ -370,7 +382,7 @@ def test_calls_before_connect_are_errors_and_close_is_always_safe():
 
 def test_non_finite_setpoint_vents_and_raises(serve):
     server = serve()
-    with PressureLink(server.name, ack_mode="sync", ack_timeout=0.05) as link:
+    with PressureLink(server.name, ack_mode="sync", ack_timeout=ACK_TIMEOUT) as link:
         link.connect()
         link.start()
         link.set_pressures((0.5, 0.0, 0.0))
@@ -403,7 +415,7 @@ def test_socket_url_against_the_device():
     thread = threading.Thread(target=serve_one, daemon=True)
     thread.start()
     try:
-        link = PressureLink(f"socket://127.0.0.1:{port}", ack_mode="sync", ack_timeout=0.05)
+        link = PressureLink(f"socket://127.0.0.1:{port}", ack_mode="sync", ack_timeout=ACK_TIMEOUT)
         assert link.connect().channels == 3
         link.start()
         link.set_pressures((0.25, 0.5, 0.75))

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import time
+from array import array
 from collections import deque
 from dataclasses import dataclass
 from typing import Callable, Deque, List, Optional, Sequence, Tuple
@@ -138,8 +139,8 @@ class PressureLink:
         """Set by :meth:`connect`."""
         self.armed = False
         self.last_ack: Optional[Ack] = None
-        self.ack_waits: List[float] = []
-        """Time spent waiting for each setpoint's ACK [s] (the loop's cost of the link)."""
+        self.ack_waits = array("d")
+        """Time spent in each :meth:`set_pressures` call [s] (the loop's cost of the link)."""
 
     @classmethod
     def from_config(cls, config: RigConfig, **kwargs) -> "PressureLink":
@@ -174,6 +175,8 @@ class PressureLink:
         """
         if self._port is not None:
             raise PressureLinkError("connect() called twice; close() first", "usage")
+        self._decoder = wire.FrameDecoder()  # nothing of a previous session survives
+        self._frames.clear()
         # Reads block for at most this long, so deadlines overshoot by little.
         poll = min(self.ack_timeout / 2.0, 0.002)
         try:
@@ -234,6 +237,9 @@ class PressureLink:
             On any protocol error or a non-finite pressure (after venting).
         """
         self._require_open("set_pressures")
+        if not self.armed:
+            raise PressureLinkError("set_pressures() before start() (or after vent()/stop()): the device "
+                                    "is disarmed and would refuse it", "usage")
         values = [float(p) for p in pressures]
         if len(values) != 3 or not all(math.isfinite(p) for p in values):
             self._fail(f"refusing setpoints {values!r}: need 3 finite pressures (bug in the caller)", "setpoint")

@@ -268,3 +268,32 @@ def test_two_instances_are_independent(fmu):
     assert np.allclose(get_real(b, "s", "v"), [s, v], atol=1e-6)
     for inst in (a, b, alone):
         inst.freeInstance()
+
+
+def test_h_max_limits_the_internal_step(fmu):
+    # At relTol 1e-3 the integrator takes long steps; capping them at 10 ms
+    # must make the result far more accurate (measured 2.0e-4 -> 2.7e-12).
+    def error(h_max):
+        inst = instantiate(fmu)
+        initialize(inst, {"F": 0.3, "solver.relTol": 1e-3, "solver.absTol": 1e-6,
+                          "solver.hMax": h_max})
+        e = max_errors(run_cs(inst, 10.0, 1.0), F=0.3)[0]
+        inst.freeInstance()
+        return e
+
+    loose, capped = error(0.0), error(0.01)
+    assert capped < 1e-3 * loose
+
+
+def test_h_init_is_used_and_both_starts_are_accurate(fmu):
+    rows = []
+    for h_init in (0.0, 1e-5):
+        inst = instantiate(fmu)
+        initialize(inst, {"F": 0.3, "solver.hInit": h_init})
+        rows.append(run_cs(inst, 2.0, 1.0))
+        inst.freeInstance()
+    # A different first step gives a different step sequence (results differ
+    # in the last digits), each within the tolerance of the closed form.
+    assert not np.array_equal(rows[0], rows[1])
+    for r in rows:
+        assert max_errors(r, F=0.3)[0] < 2e-6

@@ -277,10 +277,10 @@ class AuroraTracker:
             self._backend.open()
             self.firmware, handles = self._backend.handshake()
         except BackendError as exc:
-            self._backend.close()
+            self._backend.close(polite=False)
             raise self._error(exc, f"connecting to the tracker on {port!r}") from exc
         except Exception:
-            self._backend.close()
+            self._backend.close(polite=False)
             raise
         wanted = self.settings.port_handle
         if not handles:

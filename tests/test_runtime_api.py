@@ -236,6 +236,19 @@ def test_debug_logging_follows_logging_on_and_categories(fmu):
     b.freeInstance()
 
 
+def test_log_all_switches_every_category(fmu):
+    log = LogCollector()
+    inst = instantiate(fmu, log=log, logging_on=False)
+    inst.setDebugLogging(True, ["logAll"])
+    initialize(inst)
+    assert "initialized at t = 0" in log.text()  # a logEvents message
+    inst.setDebugLogging(False, ["logAll"])
+    with pytest.raises(FMICallException):
+        do_step(inst, 0.0, -1.0)
+    assert "communication step" not in log.text()  # errors were switched off too
+    inst.freeInstance()
+
+
 def test_unknown_log_category_is_an_error(fmu):
     log = LogCollector()
     inst = instantiate(fmu, log=log)

@@ -52,8 +52,9 @@ _BINARY_SUFFIX = {"linux64": ".so", "win64": ".dll"}
 
 #: The log categories the runtime uses (``RT_LOG_CATEGORY_NAMES`` in
 #: instance.c), with descriptions for modelDescription.xml's LogCategories.
-#: Status categories are always on; ``loggingOn`` / SetDebugLogging switch
-#: ``logEvents`` and ``logAll`` (and any category named explicitly).
+#: Status categories are always on; ``loggingOn`` and SetDebugLogging without
+#: categories switch ``logEvents`` and ``logAll``; SetDebugLogging with
+#: categories switches the ones named (``logAll`` names all of them).
 LOG_CATEGORIES = (
     ("logEvents", "Mode changes: instantiation, initialization"),
     ("logStatusWarning", "Messages with status Warning"),

@@ -89,10 +89,13 @@ RtStatus rt_set_debug_logging(Instance *inst, int logging_on, size_t n,
     for (i = 0; i < n; i++) {
         int found = 0;
         for (c = 0; c < LOG_NUM_CATEGORIES; c++) {
-            if (categories[i] && strcmp(categories[i], RT_LOG_CATEGORY_NAMES[c]) == 0) {
+            if (categories[i] && strcmp(categories[i], RT_LOG_CATEGORY_NAMES[c]) == 0) found = 1;
+        }
+        /* "logAll" names every category, the others only themselves. */
+        for (c = 0; found && c < LOG_NUM_CATEGORIES; c++) {
+            if (strcmp(categories[i], "logAll") == 0 ||
+                strcmp(categories[i], RT_LOG_CATEGORY_NAMES[c]) == 0)
                 inst->log_on[c] = logging_on != 0;
-                found = 1;
-            }
         }
         if (!found) {
             unknown++;

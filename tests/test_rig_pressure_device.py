@@ -1,6 +1,8 @@
 """Device-side state machine of the pressure link (docs/pressure-protocol.md, "Device behaviour")."""
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from softarm.rig import pressure_protocol as wire
 from softarm.rig.pressure_device import PressureDevice
@@ -189,3 +191,29 @@ def test_bad_construction():
         PressureDevice(watchdog_timeout=0.0)
     with pytest.raises(ValueError, match="corrupt_limit"):
         PressureDevice(corrupt_limit=0)
+
+
+@settings(deadline=None, max_examples=200)
+@given(st.lists(st.one_of(
+    st.binary(max_size=30),
+    st.tuples(st.sampled_from(list(MessageType)), st.integers(0, 255),
+              st.lists(st.integers(0, 0xFFFF), max_size=5)),
+), max_size=30))
+def test_no_byte_stream_crashes_the_device_or_exceeds_p_max(chunks):
+    """Fuzz: junk and well-formed frames with random fields, interleaved."""
+    device = PressureDevice(p_max=2.0)
+    Host(device).arm(t=0.0)  # armed, so random setpoints are applied or refused
+    t = 0.0
+    for chunk in chunks:
+        if isinstance(chunk, tuple):
+            kind, seq, fields = chunk
+            try:
+                chunk = wire.encode(kind, seq, *fields)
+            except ValueError:
+                continue  # wrong field count or range for that type
+        t += 0.01
+        reply = device.receive(chunk, t)
+        for frame in wire.FrameDecoder().feed(reply):
+            assert frame.type >= 0x80  # the device only ever sends device frames
+        assert all(0.0 <= p <= 2.0 for p in device.pressures)
+        assert device.state in tuple(DeviceState)

@@ -1,11 +1,13 @@
 """Wire codec of the pressure link (docs/pressure-protocol.md)."""
 
+import re
 import struct
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from softarm.paths import REPO_ROOT
 from softarm.rig import pressure_protocol as wire
 from softarm.rig.pressure_protocol import Frame, FrameDecoder, FrameError, MessageType
 
@@ -187,3 +189,19 @@ def test_pressure_units():
     # 1 mbar resolution, clipped to the u16 range (spec: unsigned millibar).
     assert wire.bar_to_mbar([1.2346, -0.1, 70.0]) == (1235, 0, 65535)
     assert wire.mbar_to_bar([2500, 0, 1]) == (2.5, 0.0, 0.001)
+
+
+def test_the_documented_vector_table_decodes():
+    """Every row of the test-vector table in docs/pressure-protocol.md is a valid frame."""
+    text = (REPO_ROOT / "docs" / "pressure-protocol.md").read_text()
+    rows = re.findall(r"^\| [^|]+ \| `([0-9a-f ]+)` \| `([0-9a-f ]+)` \|$", text, flags=re.M)
+    assert len(rows) == 7
+    for payload_hex, wire_hex in rows:
+        data = bytes.fromhex(wire_hex)
+        assert data[-1] == 0 and 0 not in data[:-1]
+        assert wire.cobs_decode(data[:-1]) == bytes.fromhex(payload_hex)
+        frame = wire.decode_payload(data[:-1])
+        assert wire.encode_frame(frame) == data
+        payload = bytes.fromhex(payload_hex)
+        assert int.from_bytes(payload[-2:], "big") == crc_ccitt_false_bitwise(payload[:-2])
+    assert "0x29B1" in text  # the CRC check value is stated

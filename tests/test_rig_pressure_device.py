@@ -95,6 +95,18 @@ def test_watchdog_vents_when_commands_stop_and_heartbeats_feed_it():
     assert host.tick(2.05) == []
 
 
+def test_any_valid_frame_feeds_the_watchdog():
+    # Spec: "every valid frame (any type) restarts it", GET_STATUS included.
+    device = PressureDevice(watchdog_timeout=0.1)
+    host = Host(device)
+    host.arm(t=0.0)
+    for t in (0.08, 0.16, 0.24):
+        assert host.tick(t - 0.001) == []
+        assert host.send(MessageType.GET_STATUS, t=t)[0].type == MessageType.STATUS
+    assert device.state == DeviceState.ARMED
+    assert host.tick(0.341)[0].fields[1] == VentReason.WATCHDOG
+
+
 def test_receive_runs_the_watchdog_first():
     device = PressureDevice(watchdog_timeout=0.1)
     host = Host(device)

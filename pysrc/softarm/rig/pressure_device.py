@@ -167,6 +167,7 @@ class PressureDevice:
     def _handle(self, frame: Frame, now: float) -> bytes:
         self.frames_received += 1
         self._corrupt_in_row = 0
+        self._last_valid = now  # any valid frame feeds the watchdog
         kind = frame.type
         if kind == MessageType.HELLO:
             # A HELLO always starts a new session from the vented state.
@@ -181,7 +182,6 @@ class PressureDevice:
                 return self._nak(frame, ErrorCode.NO_HELLO)
             self.state = DeviceState.ARMED
             self.vent_reason = VentReason.NONE
-            self._last_valid = now
             return self._ack(frame)
         if kind == MessageType.VENT:
             self._vent(now, VentReason.COMMAND, DeviceState.DISARMED)
@@ -191,7 +191,6 @@ class PressureDevice:
         if kind in (MessageType.SET_PRESSURES, MessageType.HEARTBEAT):
             if self.state != DeviceState.ARMED:
                 return self._nak(frame, ErrorCode.NOT_ARMED)
-            self._last_valid = now
             if kind == MessageType.SET_PRESSURES:
                 if any(v > self.p_max_mbar for v in frame.fields):
                     self._vent(now, VentReason.OUT_OF_RANGE, DeviceState.TRIPPED)

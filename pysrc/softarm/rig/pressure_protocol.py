@@ -58,11 +58,13 @@ class ErrorCode(enum.IntEnum):
     """CRC or COBS error, or a frame too long (sent with seq 0)."""
     UNKNOWN_TYPE = 2
     BAD_LENGTH = 3
+    """Reserved: version 1 devices report a wrong body length as BAD_FRAME."""
     NOT_ARMED = 4
     """SET_PRESSURES or HEARTBEAT before ARM (or after the device vented)."""
     OUT_OF_RANGE = 5
     """A setpoint above the device's p_max; the device vents."""
     VERSION_MISMATCH = 6
+    """Reserved: version 1 devices answer HELLO with their version, then refuse ARM."""
     NO_HELLO = 7
     """ARM before a successful HELLO."""
 

@@ -117,6 +117,13 @@ def test_default_experiment_and_provenance(oscillator):
     assert recorded in page and "J*der(w) = u - k*q - d*w" in page
 
 
+def test_log_categories_are_the_runtimes(oscillator):
+    from softarm import runtime
+    _, _, _, root = oscillator
+    categories = [(c.get("name"), c.get("description")) for c in root.find("LogCategories")]
+    assert categories == list(runtime.LOG_CATEGORIES)
+
+
 def test_model_structure_from_jacobian_sparsity(oscillator):
     version, _, _, root = oscillator
     variables = _variables(version, root)

@@ -14,6 +14,7 @@ import xml.etree.ElementTree as ET
 import casadi as ca
 import pymoca
 
+from .. import runtime
 from .ode import ExplicitOde
 from .units import BASE_UNITS, base_units
 from .variables import FmuVariable
@@ -137,8 +138,9 @@ def model_description(ode: ExplicitOde, variables: list[FmuVariable], model_iden
     units = _units(variables)
     if units is not None:
         root.append(units)
-    ET.SubElement(ET.SubElement(root, "LogCategories"), "Category", name="logAll",
-                  description="All messages of the FMU")
+    categories = ET.SubElement(root, "LogCategories")
+    for name, text in runtime.LOG_CATEGORIES:  # the ones the C runtime logs with
+        ET.SubElement(categories, "Category", name=name, description=text)
     experiment = _experiment(ode)
     if experiment is not None:
         root.append(experiment)

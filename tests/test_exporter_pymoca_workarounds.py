@@ -13,7 +13,6 @@ from pymoca.tree import flatten
 
 from exporter_models import pymoca_cache  # noqa: F401  (autouse fixture)
 from softarm.exporter import load, pymoca_workarounds as W
-from softarm.exporter.frontend import parse_library
 
 
 def _flat_class(tree, name):

@@ -8,6 +8,7 @@ the SHA-256 of the Modelica sources and the tools that built the FMU.
 from __future__ import annotations
 
 import html
+import re
 
 from .ode import ExplicitOde
 from .variables import FmuVariable
@@ -25,6 +26,12 @@ def _value(v: FmuVariable) -> str:
     if v.type == "Integer":
         return str(int(v.start))
     return repr(v.start)
+
+
+def _body(info: str) -> str:
+    """The Modelica Documentation(info) HTML without its own <html> wrapper."""
+    match = re.fullmatch(r"\s*<html>(.*)</html>\s*", info, re.S | re.I)
+    return (match.group(1) if match else info).strip()
 
 
 def index_html(ode: ExplicitOde, variables: list[FmuVariable], fmi_version: int,
@@ -50,7 +57,7 @@ def index_html(ode: ExplicitOde, variables: list[FmuVariable], fmi_version: int,
         "embedded Dormand&ndash;Prince 5(4) method (default) or fixed-step RK4; see the "
         "<code>solver.*</code> parameters.</p>\n",
         "<h2>Model</h2>\n",
-        flat.documentation or "<p>(The Modelica class has no documentation.)</p>",
+        _body(flat.documentation) or "<p>(The Modelica class has no documentation.)</p>",
         "\n<h2>Variables</h2>\n<table border=\"1\">\n",
         _row(["name", "value reference", "causality", "variability", "type", "start",
               "unit", "description"]).replace("td>", "th>") + "\n",

@@ -69,7 +69,8 @@ def fmu_variables(ode: ExplicitOde) -> list[FmuVariable]:
                                     initial, start, v.unit, v.description, state_index=i))
         rows.append(FmuVariable(f"der({v.name})", "MODEL_DERIVATIVE", "Real", i, "local",
                                 "continuous", "calculated", None,
-                                _derivative_unit(v.unit), f"der({v.name})", derivative_of=v.name))
+                                _derivative_unit(v.unit), f"Time derivative of {v.name}",
+                                derivative_of=v.name))
     for i, v in enumerate(ode.inputs):
         start = _number(v.start) if v.start is not None else 0.0
         rows.append(FmuVariable(v.name, "MODEL_INPUT", "Real", i, "input", "continuous",

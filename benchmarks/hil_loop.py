@@ -19,6 +19,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "pysrc"))
+
 GOAL_100HZ = {"period_error_p99_ms": 0.5, "missed_deadlines": 0, "compute_fraction": 0.05}
 
 
@@ -28,9 +30,7 @@ def run_rate(rate: float, duration: float, out_dir: Path) -> dict:
 
     overrides = {"ports.pressure_port": EMULATOR_PORT_PLACEHOLDER,
                  "ports.tracker_port": EMULATOR_PORT_PLACEHOLDER,
-                 "rates.control_hz": rate,
-                 # The acknowledgement must arrive within the period (config rule).
-                 "limits.ack_timeout": min(0.005, 0.5 / rate)}
+                 "rates.control_hz": rate}
     config = load_config(None, overrides)
     outcome = run_experiment(config, build_controller("observer", config), build_reference("sine"),
                              duration=duration, out_dir=out_dir, emulator=True, plots=False,
@@ -56,12 +56,20 @@ def main(argv=None) -> int:
     parser.add_argument("--rates", type=float, nargs="+", default=[100.0, 500.0], metavar="HZ")
     parser.add_argument("--duration", type=float, default=60.0, metavar="S")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--realtime", action="store_true",
+                        help="run loop and emulator under SCHED_FIFO (softarm.rig.realtime)")
     args = parser.parse_args(argv)
-    results = {}
+    results = {"scheduling": "normal"}
+    if args.realtime:
+        from softarm.rig.realtime import enable_realtime
+
+        why_not = enable_realtime()
+        results["scheduling"] = "SCHED_FIFO" if why_not is None else f"normal ({why_not})"
     with tempfile.TemporaryDirectory() as tmp:
         for rate in args.rates:
             results[f"{rate:g}Hz"] = run_rate(rate, args.duration, Path(tmp) / f"{rate:g}")
     first = results.get("100Hz")
+    results["load_average"] = list(__import__("os").getloadavg())
     if first is not None:
         results["goal_100Hz_met"] = (first["period_error_p99_ms"] <= GOAL_100HZ["period_error_p99_ms"]
                                      and first["missed_deadlines"] == 0
@@ -70,7 +78,7 @@ def main(argv=None) -> int:
         print(json.dumps(results))
     else:
         for name, r in results.items():
-            if not isinstance(r, dict):
+            if not isinstance(r, dict) or "ticks" not in r:
                 print(f"{name}: {r}")
                 continue
             print(f"{name}: {r['ticks']} ticks, period error p50/p99/max "

@@ -135,3 +135,14 @@ def test_a_killed_host_loses_at_most_a_fraction_of_a_second_and_leaves_no_emulat
         time.sleep(0.05)
     assert "parent_gone" in kinds and "stopped" in kinds
     assert "vent" in kinds  # device watchdog or the emulator's exit vent
+
+
+def test_a_port_that_does_not_exist_is_a_rig_fault_with_a_message(tmp_path, capsys):
+    code = hil.main(BASE + ["--pressure-port", str(tmp_path / "no-such-port"), "--tracker-port",
+                            str(tmp_path / "no-such-tracker"), "--out", str(tmp_path), "--no-plots"])
+    assert code == 3
+    err = capsys.readouterr().err
+    assert "port_vanished" in err and "no-such-port" in err and "Check " in err
+    assert "no chamber was pressurised" in err
+    meta = json.loads((tmp_path / "metadata.json").read_text())
+    assert meta["fault"]["kind"] == "port_vanished" and meta["steps"] == 0

@@ -98,3 +98,16 @@ def test_a_second_signal_raises_at_once():
         with pytest.raises(KeyboardInterrupt):
             os.kill(os.getpid(), signal.SIGINT)
         assert guard.signal_name == "SIGINT"
+
+
+def test_nothing_to_vent_stops_the_search_and_says_so():
+    calls = []
+
+    def never_armed():
+        raise safety.NothingToVent("the pressure controller was never armed in this run")
+
+    fault = safety.PortVanished("cannot open /dev/ttyACM0", 0.0)
+    with pytest.raises(safety.PortVanished):
+        vent_first(fault, [never_armed, lambda: calls.append("fallback")])
+    assert calls == [] and fault.vent_status == "not_needed" and fault.vented
+    assert "no chamber was pressurised (the pressure controller was never armed" in fault.report()

@@ -9,14 +9,26 @@ ports.
 from __future__ import annotations
 
 import json
+import os
 import select
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 from typing import List, Optional, Sequence
 
 from softarm.rig.emulator import EmulatorPorts, build_parser
+
+
+def _same_package_env() -> dict:
+    """Environment in which the child imports this very ``softarm`` (not another install)."""
+    import softarm
+
+    package_parent = str(Path(softarm.__file__).resolve().parents[1])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (package_parent, env.get("PYTHONPATH", "")) if p)
+    return env
 
 
 class EmulatorError(RuntimeError):
@@ -52,7 +64,7 @@ class EmulatorProcess:
         # Its own session: a Ctrl-C in the terminal reaches the HIL process only, which
         # vents first and then stops the emulator (not the other way round).
         self.process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                        text=True, start_new_session=True)
+                                        text=True, start_new_session=True, env=_same_package_env())
         ready, _, _ = select.select([self.process.stdout], [], [], self.startup_timeout)
         line = self.process.stdout.readline() if ready else ""
         try:

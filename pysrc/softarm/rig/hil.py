@@ -139,10 +139,19 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if why_not:
             print(f"hil_experiment: warning: --realtime: {why_not}; running without it",
                   file=sys.stderr)
-    outcome = run_experiment(config, controller, reference, duration=args.duration,
-                             out_dir=Path(args.out), emulator=args.emulator,
-                             emulator_args=args.emulator_arg, plots=not args.no_plots,
-                             reference_name=args.reference, config_path=args.config)
+    from softarm.rig.emulator_process import EmulatorError
+
+    try:
+        outcome = run_experiment(config, controller, reference, duration=args.duration,
+                                 out_dir=Path(args.out), emulator=args.emulator,
+                                 emulator_args=args.emulator_arg, plots=not args.no_plots,
+                                 reference_name=args.reference, config_path=args.config)
+    except EmulatorError as exc:
+        print(f"hil_experiment: error: {exc}; no chamber was pressurised", file=sys.stderr)
+        return EXIT_RIG_FAULT
+    except ValueError as exc:  # adapter settings refused before any port was opened
+        print(f"hil_experiment: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     summary = outcome.summary()
     if args.json:
         print(json.dumps(summary), flush=True)
@@ -244,8 +253,10 @@ class HilOutcome:
         """A few human-readable lines."""
         m = self.result.metrics
         p = self.pacing
-        lines = [f"{self.result.message}",
-                 f"RMSE {m.rmse:.4g} rad, IAE {m.iae:.4g} rad s, max |error| {m.max_abs_error:.4g} rad",
+        lines = [f"{self.result.message}"]
+        if self.result.steps == 0:
+            return "\n".join(lines)
+        lines += [f"RMSE {m.rmse:.4g} rad, IAE {m.iae:.4g} rad s, max |error| {m.max_abs_error:.4g} rad",
                  f"period error p99 {p.get('period_error_p99_ms', math.nan):.3f} ms, "
                  f"missed deadlines {p.get('missed_deadlines')}, "
                  f"compute {100 * p.get('compute_fraction', math.nan):.1f} % of the period"]
@@ -275,8 +286,9 @@ def emulated_config(config, ports, noise_rad: float):
 
     The rest pose is captured from frames whose orientation noise is
     ``noise_rad`` per axis; their largest deviation from the mean is about
-    4-5 times that over 40 frames, so the limit is raised to ``6 * noise_rad``
-    when it is below (the emulated arm does hang still).
+    4-5 times that over 40 frames, so ``calibration.rest_pose_max_spread`` is
+    raised to ``6 * noise_rad`` when it is below (the emulated arm does hang
+    still).
     """
     cal = config.calibration
     spread = max(cal.rest_pose_max_spread, min(0.5, 6.0 * noise_rad))

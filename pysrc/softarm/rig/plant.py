@@ -38,7 +38,7 @@ from typing import Callable, List, Optional, Tuple
 
 from softarm.plants.base import PlantSample
 from softarm.rig import safety
-from softarm.rig.safety import RigFault, SignalGuard, VentUnconfirmed, vent_first
+from softarm.rig.safety import NothingToVent, RigFault, SignalGuard, VentUnconfirmed, vent_first
 
 __all__ = ["RigPlant", "classify_link_error", "classify_tracker_error"]
 
@@ -314,7 +314,8 @@ class RigPlant:
             self.link.vent()
         elif self._armed:
             raise VentUnconfirmed("the pressure link is closed")
-        # Never armed in this run: the device powers up vented and disarmed.
+        else:
+            raise NothingToVent("the pressure controller was never armed in this run")
 
     def _vent_unacknowledged(self) -> None:
         """Fallback: write VENT without waiting and close; the device watchdog backs it up."""

@@ -27,7 +27,7 @@ __all__ = [
     "EXIT_OK", "EXIT_USAGE", "EXIT_RIG_FAULT", "EXIT_INTERRUPTED",
     "RigFault", "StaleFrame", "MissingFrame", "OutOfVolume", "AngleLimit",
     "NonFinite", "SerialError", "PortVanished", "HeartbeatAck", "Interrupted", "RestPose",
-    "FAULT_TYPES", "VentUnconfirmed", "vent_first", "SignalGuard",
+    "FAULT_TYPES", "VentUnconfirmed", "NothingToVent", "vent_first", "SignalGuard",
 ]
 
 EXIT_OK = 0
@@ -61,10 +61,10 @@ class RigFault(PlantError):
     detected_monotonic : float
         ``time.monotonic()`` at detection (comparable across processes).
     vent_status : str
-        ``"vented"`` (a vent was acknowledged), ``"unconfirmed"`` (VENT was
-        sent but could not be acknowledged: the device's own watchdog is the
-        back-up), ``"failed"`` or ``"not_attempted"`` (before
-        :func:`vent_first` ran).
+        ``"vented"`` (a vent was acknowledged), ``"not_needed"`` (the run never
+        armed the pressure controller), ``"unconfirmed"`` (VENT was sent but
+        could not be acknowledged: the device's own watchdog is the back-up),
+        ``"failed"`` or ``"not_attempted"`` (before :func:`vent_first` ran).
     vent_errors : list of str
         Why vent actions failed or are unconfirmed, if any.
     """
@@ -84,8 +84,8 @@ class RigFault(PlantError):
 
     @property
     def vented(self) -> bool:
-        """True when venting was acknowledged."""
-        return self.vent_status == "vented"
+        """True when venting was acknowledged (or nothing was ever pressurised)."""
+        return self.vent_status in ("vented", "not_needed")
 
     def report(self) -> str:
         """One operator-facing message: the fault, whether vented, what to check."""
@@ -94,6 +94,8 @@ class RigFault(PlantError):
             safety = "all chambers were vented"
         elif self.vent_status == "unconfirmed":
             safety = f"venting not confirmed ({notes})"
+        elif self.vent_status == "not_needed":
+            safety = f"no chamber was pressurised ({notes})"
         elif self.vent_status == "not_attempted":
             safety = "venting was not attempted"
         else:
@@ -206,6 +208,10 @@ class VentUnconfirmed(Exception):
     """Raised by a vent action that sent VENT but could not get it acknowledged."""
 
 
+class NothingToVent(Exception):
+    """Raised by a vent action when this run never pressurised the chambers."""
+
+
 def vent_first(fault: RigFault, vent_actions: Sequence[Callable[[], None]]) -> NoReturn:
     """Vent the chambers by every means given, then raise ``fault``.
 
@@ -213,7 +219,9 @@ def vent_first(fault: RigFault, vent_actions: Sequence[Callable[[], None]]) -> N
     is normally the pressure link's acknowledged VENT; later ones are
     fallbacks (writing VENT without waiting, closing the port so that the
     firmware watchdog vents). An action raising :class:`VentUnconfirmed`
-    sent VENT without an acknowledgement; any other exception is a failure.
+    sent VENT without an acknowledgement; one raising :class:`NothingToVent`
+    found nothing pressurised (the search stops); any other exception is a
+    failure.
     Either is recorded on the fault, never raised instead of it.
 
     Parameters
@@ -236,6 +244,10 @@ def vent_first(fault: RigFault, vent_actions: Sequence[Callable[[], None]]) -> N
         except VentUnconfirmed as exc:
             fault.vent_status = "unconfirmed"
             fault.vent_errors.append(str(exc))
+        except NothingToVent as exc:
+            fault.vent_status = "not_needed"
+            fault.vent_errors.append(str(exc))
+            break
         except Exception as exc:  # noqa: BLE001 -- a vent failure must not mask the fault
             fault.vent_errors.append(f"{getattr(action, '__name__', 'vent')}: {exc}")
         else:

@@ -107,8 +107,10 @@ def test_unknown_sections_and_keys_and_missing_ports_are_reported():
     problems = validate_config({"limits": {"pmax": 2.0}, "misc": {}, "ports": {}})
     assert sorted(locations(problems)) == ["limits.pmax", "misc", "ports.pressure_port", "ports.tracker_port"]
     messages = {p.location: p.message for p in problems}
-    assert "known keys of [limits]" in messages["limits.pmax"] and "p_max" in messages["limits.pmax"]
+    assert "did you mean 'p_max'? known keys of [limits]" in messages["limits.pmax"]
     assert "unknown section" in messages["misc"]
+    assert "did you mean [limits]?" in validate_config({**{"limit": {}}, "ports": {"pressure_port": "a",
+                                                                            "tracker_port": "b"}})[0].message
     assert "is required" in messages["ports.pressure_port"]
     assert locations(validate_config({"ports": 5})) == ["ports", "ports.pressure_port", "ports.tracker_port"]
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass
@@ -261,7 +262,9 @@ def _merge_defaults(data: Mapping[str, Any], check: _Checker) -> Dict[str, Dict[
         return merged
     for section, table in data.items():
         if section not in _SECTIONS:
-            check.add(section, f"unknown section; known sections: {', '.join(_SECTIONS)}")
+            close = difflib.get_close_matches(str(section), _SECTIONS, n=1)
+            hint = f"did you mean [{close[0]}]? " if close else ""
+            check.add(section, f"unknown section; {hint}known sections: {', '.join(_SECTIONS)}")
             continue
         if not isinstance(table, Mapping):
             check.add(section, f"must be a table ([{section}]), not {table!r}")
@@ -269,7 +272,10 @@ def _merge_defaults(data: Mapping[str, Any], check: _Checker) -> Dict[str, Dict[
         known = {f.name for f in dataclasses.fields(_SECTIONS[section])}
         for key, value in table.items():
             if key not in known:
-                check.add(f"{section}.{key}", f"unknown key; known keys of [{section}]: {', '.join(sorted(known))}")
+                close = difflib.get_close_matches(str(key), known, n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                check.add(f"{section}.{key}", f"unknown key; {hint}known keys of [{section}]: "
+                                              f"{', '.join(sorted(known))}")
             else:
                 merged[section][key] = value
     for section, key in sorted(_REQUIRED):

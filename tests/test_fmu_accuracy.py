@@ -119,3 +119,29 @@ def test_rumoca_simulation_of_the_example_agrees_with_the_fmu():
     # rumoca at rtol 1e-10 is within 2e-9 rad of the reference
     # (test_modelica_library), so the FMU's own error dominates.
     assert np.max(np.abs(q_rumoca - fmu["q"])) <= Q_TOL
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("n", [0.5, 1.0])
+def test_other_bouc_wen_exponents_match_reference(version, n):
+    """n = 1 (the paper's eq. 4 case) and a real n < 1, which is not Lipschitz
+    at z = 0 (sign(z)*|z|^n must stay finite there)."""
+    u = sine(1.5e-3, 0.5)
+    result = simulate(version, 10.0, 1e-2, inputs={"u": u}, params={"n": n})
+    errors = max_errors(result, zoh_solution(result["time"], dict(spec.PAPER, n=n), u=u))
+    assert errors["q"] <= Q_TOL and errors["z"] <= Z_TOL and errors["qd"] <= QD_TOL, errors
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("n", [1.0, 3.0])
+def test_bouc_wen_state_stays_within_its_bound(version, n):
+    """SPEC section 1: with beta > gamma, |z| <= (A/(beta+gamma))^(1/n) when it
+    starts inside. A large A drives z close to the bound (60-80 % of it)."""
+    params = {"A": 1.0, "beta": 2.0, "gamma": 0.5, "n": n}
+    u = sine(2e-3, 0.5)
+    result = simulate(version, 10.0, 1e-2, inputs={"u": u}, params=params)
+    bound = (params["A"] / (params["beta"] + params["gamma"])) ** (1 / n)
+    z_max = np.max(np.abs(result["z"]))
+    assert 0.5 * bound < z_max <= bound
+    x = zoh_solution(result["time"], dict(spec.PAPER, **params), u=u)
+    assert max_errors(result, x)["q"] <= Q_TOL

@@ -139,3 +139,18 @@ def test_failed_export_writes_nothing(tmp_path):
     with pytest.raises(ExportError):
         export_fmu(library, "P.M", target, platforms=("linux64",))
     assert not target.exists()
+
+
+def test_folder_without_modelica_files(tmp_path):
+    with pytest.raises(ExportError, match="no .mo files"):
+        load(tmp_path, "P.M")
+
+
+def test_pymoca_failures_become_export_errors(tmp_path):
+    # pymoca 0.12.0's backend cannot name CasADi functions after dotted
+    # Modelica function names; the exporter reports pymoca's reason.
+    library = write_library(tmp_path, "P", """function sq input Real v; output Real w;
+        algorithm w := v*v; end sq;
+        model M Real x(start = 1, fixed = true); equation der(x) = -sq(x); end M;""")
+    with pytest.raises(ExportError, match="pymoca could not translate the model"):
+        load(library, "P.M")

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 from fmpy import simulate_fmu
+from scipy.integrate import solve_ivp
 
 from exporter_models import MINILIB, pymoca_cache  # noqa: F401  (autouse fixture)
 from softarm.exporter import export_fmu
@@ -42,11 +43,19 @@ def test_oscillator_matches_closed_form(fmus, version, fmi_type):
     assert np.max(np.abs(result["q"] - _oscillator(result["time"]))) < tolerance
 
 
-def test_oscillator_parameters_and_boolean(fmus):
-    # useAbs = false with k = {4, 0} changes nothing (k[2] = 0); q0 and J do.
+@pytest.mark.parametrize("use_abs", [True, False])
+def test_oscillator_parameters_and_boolean(fmus, use_abs):
+    # With k[2] != 0 the Boolean matters: J q'' = -(k1 + k2 s) q - d q', s = |q| or q.
+    J, d, k1, k2, q0 = 2.0, 0.5, 4.0, 3.0, -0.2
     result = simulate_fmu(str(fmus["Oscillator", 2]), stop_time=5.0, output_interval=0.01,
-                          output=["q"], start_values={"q0": -0.2, "J": 2.0, "useAbs": False})
-    expected = _oscillator(result["time"], q0=-0.2, J=2.0)
+                          output=["q"], start_values={"q0": q0, "J": J, "k[2]": k2,
+                                                      "useAbs": use_abs})
+
+    def rhs(t, x):
+        s = abs(x[0]) if use_abs else x[0]
+        return [x[1], (-(k1 + k2 * s) * x[0] - d * x[1]) / J]
+    expected = solve_ivp(rhs, (0, 5), [q0, 0.0], method="DOP853", rtol=1e-12, atol=1e-14,
+                         t_eval=result["time"]).y[0]
     assert np.max(np.abs(result["q"] - expected)) < 1e-7
 
 

@@ -179,6 +179,8 @@ def _as_numbers(value, size):
             return None
         value = np.array(ca.DM(value)).ravel(order="F")
     values = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+    if values.size == 1 and size > 1:  # `each` modifier or scalar default
+        values = np.repeat(values, size)
     if values.size != size:
         return None
     return [float(v) for v in values]
@@ -242,9 +244,12 @@ def _symbol_table(model):
             entries.append((role, var, names, syms))
     derivatives = {}
     for state, der in zip(model.states, model.der_states):
+        shape = state.symbol.shape
+        names = _scalar_names(state.symbol.name(), shape)
+        syms = [ca.SX.sym(f"der({name})") for name in names]
         mx_in.append(der.symbol)
-        sx_in.append(ca.SX.sym(der.symbol.name()))
-        derivatives[state.symbol.name()] = sx_in[-1]
+        sx_in.append(ca.reshape(ca.vertcat(*syms), *shape))
+        derivatives.update(zip(names, syms))
     return mx_in, sx_in, entries, derivatives
 
 
@@ -259,7 +264,9 @@ def _to_sx(model, mx_in, sx_in, entries):
         for attr in ("value", "start"):
             raw = getattr(var, attr)
             if isinstance(raw, ca.MX) and not raw.is_constant():
-                bindings.append(ca.reshape(raw, -1, 1))
+                raw = ca.reshape(raw, -1, 1)
+                size = var.symbol.numel()
+                bindings.append(ca.repmat(raw, size, 1) if raw.numel() == 1 < size else raw)
             else:
                 bindings.append(ca.MX.zeros(var.symbol.numel(), 1))
 

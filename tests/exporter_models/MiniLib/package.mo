@@ -81,4 +81,17 @@ package MiniLib "Small library exercising what the exporter must handle"
     der(x) = -x;
     y = x;
   end InitialEquation;
+  model ArrayStates "Array states with each-modifiers, set in a for loop"
+    parameter Real a[2] = {1, 2} "Decay rates";
+    parameter Real w0 = 3 "Initial value of w";
+    Real x[2](each start = 1, each fixed = true) "Decaying states";
+    Real w[2](each start = w0, each fixed = true) "States started at w0";
+    output Real y "Sum of x";
+  equation
+    for i in 1:2 loop
+      der(x[i]) = -a[i]*x[i];
+      der(w[i]) = -w[i];
+    end for;
+    y = x[1] + x[2];
+  end ArrayStates;
 end MiniLib;

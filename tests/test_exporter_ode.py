@@ -78,3 +78,44 @@ def test_array_states_with_each_modifiers():
     x = [0.1, 0.2, 0.3, 0.4]
     assert np.allclose(np.array(f(0, x, [], p)).ravel(), [-0.1, -0.2, -0.45, -1.0], rtol=1e-15)
     assert float(g(0, x, [], p)) == pytest.approx(0.7, rel=1e-15)
+
+
+def _plant_parameters(ode, overrides):
+    import spec_reference
+    values = dict(spec_reference.PAPER, **overrides)
+    p = []
+    for v in ode.parameters:
+        if v.name.startswith("k["):
+            p.append(values["k"][int(v.name[2:-1]) - 1])
+        elif v.name in values:
+            p.append(float(values[v.name]))
+        else:
+            p.append(0.0)  # q0, qd0, z0
+    return values, p
+
+
+@pytest.mark.parametrize("overrides", [{}, {"symmetricStiffness": False}, {"n": 1.5}])
+def test_plant_rhs_matches_spec_transcription(overrides):
+    """The exported SoftArm.Plant right-hand side is SPEC section 1.
+
+    Expected values: tests/spec_reference.py, written from the SPEC without
+    the exporter. The library switches the tip-force Jacobian to its series at
+    |q| < 0.1 and the reference at |q| < 1e-4; both are accurate to ~1e-14.
+    """
+    import spec_reference
+    from softarm import paths
+    ode = to_ode(load(paths.LIBRARY_DIR, "SoftArm.Plant", state_events="continuous"))
+    assert [v.name for v in ode.states] == ["hysteresis.z", "segment.q", "segment.qd"]
+    assert [v.name for v in ode.inputs] == ["F_tip_x", "F_tip_y", "tau_ext", "u"]
+    assert [v.name for v in ode.outputs] == ["q", "qd", "z"]
+    values, p = _plant_parameters(ode, overrides)
+    f, g, x0 = _functions(ode)
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        q, qd, z = rng.uniform(-1.2, 1.2), rng.uniform(-3, 3), rng.uniform(-0.4, 0.4)
+        u, tau, fx, fy = rng.uniform(-3e-3, 3e-3, size=4) * [1, 1, 0.1, 0.1]
+        got = np.array(f(0, [z, q, qd], [fx, fy, tau, u], p)).ravel()
+        expected = spec_reference.rhs(0, [q, qd, z], values, u=u, tau_ext=tau, f_tip=(fx, fy))
+        assert np.allclose([got[1], got[2], got[0]], expected, rtol=1e-10, atol=1e-12)
+        assert np.array(g(0, [z, q, qd], [fx, fy, tau, u], p)).ravel().tolist() == [q, qd, z]
+    assert np.array(x0(p)).ravel().tolist() == [0.0, 0.0, 0.0]

@@ -115,3 +115,28 @@ def _open_loop(times):
                          (times[0], times[-1]), [0.0, 0.0, 0.0], method="DOP853",
                          rtol=1e-12, atol=1e-14, t_eval=times)
     return solution.y
+
+
+def _fake_fmu(path, description=b"<md/>", binary=b"\x7fELF", compiler=b"gcc 12"):
+    from softarm.exporter.packaging import write_fmu
+    page = b"<ul>\n<li>Binaries linux64: " + compiler + b"</li>\n</ul>\n"
+    return write_fmu({"modelDescription.xml": description, "binaries/linux64/m.so": binary,
+                      "documentation/index.html": page}, path)
+
+
+def test_compare_fmu_byte_for_byte_with_the_same_compilers(tmp_path):
+    from softarm.exporter.staleness import compare_fmu
+    old = _fake_fmu(tmp_path / "old.fmu")
+    assert compare_fmu(_fake_fmu(tmp_path / "same.fmu"), old) == ([], [])
+    problems, _ = compare_fmu(_fake_fmu(tmp_path / "bin.fmu", binary=b"other"), old)
+    assert problems == ["old.fmu: binaries/linux64/m.so differs"]
+
+
+def test_compare_fmu_skips_binaries_built_by_other_compilers(tmp_path):
+    from softarm.exporter.staleness import compare_fmu
+    old = _fake_fmu(tmp_path / "old.fmu")
+    new = _fake_fmu(tmp_path / "new.fmu", binary=b"other", compiler=b"gcc 13")
+    problems, notes = compare_fmu(new, old)
+    assert problems == [] and "compilers differ" in notes[0]
+    stale = _fake_fmu(tmp_path / "stale.fmu", description=b"<md2/>", compiler=b"gcc 13")
+    assert compare_fmu(stale, old)[0] == ["old.fmu: modelDescription.xml differs"]

@@ -183,3 +183,27 @@ def test_integer_parameters_are_typed(fmu_path):
     np.testing.assert_allclose(rows[:, 1], ref[0], atol=1e-6)
     with pytest.raises(PlantConfigError, match=r"'solver.maxSteps' \((Integer|Int32)\): '1.5' is not an integer"):
         FmuPlant(fmu_path, parameters={"solver.maxSteps": "1.5"})
+
+
+def test_log_messages_reach_their_own_plant_after_another_is_collected():
+    """FMPy's native logger proxy is process-wide: each plant must still get
+    only its own messages, and a collected plant must leave no dangling
+    logger behind (the next FMI 2 message would crash the process)."""
+    import gc
+
+    good = FmuPlant(plant_fmu(2))
+    good.start()
+    bad = FmuPlant(plant_fmu(2), parameters={"D": -1.0})
+    with pytest.raises(PlantError):
+        bad.start()
+    assert any("D must be > 0" in m for m in bad.messages)
+    assert not any("D must be > 0" in m for m in good.messages)
+    bad.close()
+    del bad
+    gc.collect()
+    worse = FmuPlant(plant_fmu(2), parameters={"alpha": 2.0})
+    with pytest.raises(PlantError, match="alpha"):
+        worse.start()
+    assert good.advance().t == pytest.approx(good.step_size)
+    good.close()
+    worse.close()

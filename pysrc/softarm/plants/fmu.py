@@ -19,6 +19,7 @@ import weakref
 from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Tuple, Union
 
+from softarm.plants import fmi2_logging
 from softarm.plants.base import PlantError, PlantSample
 
 INPUTS = ("u", "tau_ext", "F_tip_x", "F_tip_y")
@@ -357,21 +358,9 @@ class FmuPlant:
         del self.messages[:-MAX_MESSAGES]
 
     def _fmi2_callbacks(self):
-        from fmpy import calloc, free
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy.logging import addLoggerProxy
-
-        callbacks = fmi2CallbackFunctions()
-        # Kept on self: ctypes callbacks must outlive the instance.
-        self._logger = fmi2CallbackLoggerTYPE(
-            lambda component, instance, status, category, message: self._record(status, message))
-        callbacks.logger = self._logger
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(callbacks))  # formats the variadic C message
-        self._callbacks = callbacks
-        return callbacks
+        # Kept on self: the callbacks must outlive the instance.
+        self._callbacks, self._log_key = fmi2_logging.callbacks_for(self._record)
+        return self._callbacks
 
     def _log_fmi3(self, environment, status, category, message) -> None:
         self._record(status, message)
@@ -401,6 +390,7 @@ class FmuPlant:
             fmu.freeInstance()
         except Exception:
             pass
+        fmi2_logging.release(getattr(self, "_log_key", None))
 
     def close(self) -> None:
         """Free the instance and delete the extracted FMU folder."""

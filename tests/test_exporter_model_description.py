@@ -115,6 +115,7 @@ def test_default_experiment_and_provenance(oscillator):
     assert recorded == source_hash(MINILIB)
     page = files["documentation/index.html"].decode()
     assert recorded in page and "J*der(w) = u - k*q - d*w" in page
+    assert "<h3>inertia: <code>MiniLib.Inertia</code></h3>" in page  # its components
 
 
 def test_log_categories_are_the_runtimes(oscillator):

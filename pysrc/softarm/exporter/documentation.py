@@ -34,6 +34,16 @@ def _body(info: str) -> str:
     return (match.group(1) if match else info).strip()
 
 
+def _components(flat) -> list[str]:
+    parts = []
+    for name, class_name, description, info in flat.components:
+        parts.append(f"<h3>{html.escape(name)}: <code>{html.escape(class_name)}</code></h3>\n"
+                     f"<p>{html.escape(description)}</p>\n")
+        if info:
+            parts.append(_body(info) + "\n")
+    return (["<h2>Components</h2>\n"] + parts) if parts else []
+
+
 def index_html(ode: ExplicitOde, variables: list[FmuVariable], fmi_version: int,
                tools: list[str]) -> bytes:
     """The documentation page (UTF-8).
@@ -58,7 +68,9 @@ def index_html(ode: ExplicitOde, variables: list[FmuVariable], fmi_version: int,
         "<code>solver.*</code> parameters.</p>\n",
         "<h2>Model</h2>\n",
         _body(flat.documentation) or "<p>(The Modelica class has no documentation.)</p>",
-        "\n<h2>Variables</h2>\n<table border=\"1\">\n",
+        "\n",
+        *_components(flat),
+        "<h2>Variables</h2>\n<table border=\"1\">\n",
         _row(["name", "value reference", "causality", "variability", "type", "start",
               "unit", "description"]).replace("td>", "th>") + "\n",
     ]

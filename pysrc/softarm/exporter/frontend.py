@@ -67,6 +67,9 @@ class FlatModel:
     source_hash: str = ""
     warnings: list[str] = field(default_factory=list)
     """Relations evaluated without event detection (``state_events="continuous"``)."""
+    components: list[tuple[str, str, str, str]] = field(default_factory=list)
+    """``(component, class name, description, Documentation info)`` of the
+    model's components, in declaration order, for the FMU's documentation."""
 
     def of_role(self, role: str) -> list[Variable]:
         """The variables with ``role``, in name order."""
@@ -212,6 +215,7 @@ def load(library_dir: Path, model_name: str, state_events: str = "error") -> Fla
     tree, connectors = parse_library(library_dir)
     model_class = workarounds.find_class(tree, model_name)
     causality = workarounds.top_level_causality(model_class, connectors)
+    components = _components(model_class)
     workarounds.inline_derived_types(tree)
     workarounds.alias_modifier_references(tree)
     try:
@@ -224,7 +228,30 @@ def load(library_dir: Path, model_name: str, state_events: str = "error") -> Fla
     flat_model = _translate(model, flat_class, messages, causality, model_name, model_class,
                             source_hash(library_dir))
     flat_model.warnings = warnings
+    flat_model.components = components
     return flat_model
+
+
+def _qualified_name(cls) -> str:
+    names = []
+    while cls is not None and getattr(cls, "name", None) and not isinstance(cls, ast.Tree):
+        names.append(cls.name)
+        cls = getattr(cls, "parent", None)
+    return ".".join(reversed(names))
+
+
+def _components(model_class) -> list[tuple[str, str, str, str]]:
+    """The documented model/block components of ``model_class``."""
+    found = []
+    for name, symbol in model_class.symbols.items():
+        if not isinstance(symbol.type, ast.ComponentRef):
+            continue
+        cls = workarounds.resolve_class(model_class, symbol.type)
+        if cls is None or cls.is_short_class_definition or cls.type not in ("model", "block"):
+            continue
+        found.append((name, _qualified_name(cls), cls.comment or "",
+                      _documentation(cls.annotation)))
+    return found
 
 
 def _symbol_table(model):

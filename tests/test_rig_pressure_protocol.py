@@ -157,7 +157,7 @@ def test_decoder_rejects_runs_longer_than_the_limit_and_resynchronises():
 
 
 @pytest.mark.parametrize("encoded, fragment", [
-    (b"\x05\x01\x02", "past the end"),
+    (b"\x05\x01\x02", "bad COBS block: not enough input bytes"),
     (b"\x02\x01", "shorter"),
     (wire.encode(MessageType.VENT, 1)[:-2] + b"\x01", "CRC"),
 ])

@@ -25,6 +25,8 @@ import struct
 from dataclasses import dataclass
 from typing import List, Optional, Sequence, Tuple
 
+from cobs import cobs as _cobs
+
 PROTOCOL_VERSION = 1
 """Protocol version spoken by this host; HELLO replies must match it."""
 
@@ -130,50 +132,16 @@ def crc16(data: bytes) -> int:
 
 
 def cobs_encode(data: bytes) -> bytes:
-    """Consistent Overhead Byte Stuffing: ``data`` without any zero byte.
-
-    Canonical form: a block of 254 non-zero bytes that ends the data is not
-    followed by an empty block.
-    """
-    out = bytearray()
-    block = bytearray()
-    for index, byte in enumerate(data):
-        if byte == 0:
-            out.append(len(block) + 1)
-            out += block
-            block.clear()
-            continue
-        block.append(byte)
-        if len(block) == 254:
-            out.append(255)
-            out += block
-            block.clear()
-            if index == len(data) - 1:
-                return bytes(out)
-    out.append(len(block) + 1)
-    out += block
-    return bytes(out)
+    """Consistent Overhead Byte Stuffing (the ``cobs`` package): ``data`` without any zero byte."""
+    return _cobs.encode(data)
 
 
 def cobs_decode(data: bytes) -> bytes:
     """Inverse of :func:`cobs_encode`; raises :class:`FrameError` on bad input."""
-    out = bytearray()
-    i = 0
-    while i < len(data):
-        code = data[i]
-        if code == 0:
-            raise FrameError("zero byte inside a COBS block")
-        end = i + code
-        if end > len(data):
-            raise FrameError("COBS block runs past the end of the frame")
-        block = data[i + 1:end]
-        if 0 in block:
-            raise FrameError("zero byte inside a COBS block")
-        out += block
-        i = end
-        if code != 255 and i < len(data):
-            out.append(0)
-    return bytes(out)
+    try:
+        return _cobs.decode(data)
+    except _cobs.DecodeError as exc:
+        raise FrameError(f"bad COBS block: {exc}") from None
 
 
 def encode_frame(frame: Frame) -> bytes:

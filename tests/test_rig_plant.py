@@ -260,3 +260,40 @@ def test_stop_vents_and_closes_everything_and_is_safe_twice():
     assert tail == ["vent", "close", "tracker-stop", "tracker-close"]
     plant.stop()
     assert log[-4:] == tail and len(log) == len(log)
+
+
+def test_stop_before_start_has_nothing_to_vent_and_does_not_fail():
+    plant, log, _, _, _ = make_plant()
+    plant.stop()  # never started: nothing was pressurised, nothing to report
+    assert "vent" not in log
+
+
+def test_a_failing_final_vent_is_reported_by_stop():
+    plant, log, link, _, _ = make_plant()
+    plant.start()
+
+    def stalled_vent():
+        raise PressureLinkError("no ACK within 0.02 s for VENT", "timeout")
+
+    link.vent = stalled_vent
+    with pytest.raises(RuntimeError, match="rig stop: .*no ACK within 0.02 s for VENT"):
+        plant.stop()
+    assert log[-3:] == ["close", "tracker-stop", "tracker-close"]  # the rest of the shutdown still ran
+
+
+def test_a_missing_first_frame_is_a_fault():
+    plant, log, _, tracker, _ = make_plant()
+    original = tracker.read
+    calls = {"n": 0}
+
+    def read():
+        calls["n"] += 1
+        frame = original()
+        if calls["n"] > plant.config.calibration.rest_pose_samples:
+            frame.status = "missing"
+        return frame
+
+    tracker.read = read
+    with pytest.raises(safety.MissingFrame):
+        plant.start()
+    assert log[-1] == "vent"

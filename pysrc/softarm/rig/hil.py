@@ -220,6 +220,9 @@ class HilOutcome:
         """Operator message for a run that did not complete ('' if it did)."""
         fault = self.result.fault
         if fault is None:
+            if self.result.stop_error is not None:
+                return (f"the run completed but stopping the rig failed ({self.result.stop_error}): "
+                        "check that the chambers are vented")
             return ""
         if hasattr(fault, "report"):
             return fault.report()
@@ -270,7 +273,8 @@ def exit_code_of(result) -> int:
     from softarm.simulation import loop
 
     if result.stop_reason == loop.COMPLETED:
-        return EXIT_OK
+        # A run whose final vent could not be confirmed did not end safely.
+        return EXIT_OK if result.stop_error is None else EXIT_RIG_FAULT
     code = getattr(result.fault, "exit_code", None)
     if code is not None:
         return code

@@ -166,7 +166,9 @@ class RigPlant:
             self.actuation.reset()
             self._mono_start = self.pacer.start()
             frame = self._latest_frame()
-            q = self._angle(frame)
+            if not _is_ok(frame):
+                self._fault(safety.MissingFrame(f"the first frame reports {_status(frame)}", self._t))
+            q = self._checked_angle(frame, self._t)
             self.estimator.reset(self._frame_time(frame), q)
             self._last_frame_number = frame.frame_number
             self._frame_seen_at = self._mono_start
@@ -195,6 +197,7 @@ class RigPlant:
             tick = self.pacer.wait()
             t = self._t_start + tick.index * self.step_size
             self._t = t
+            self.guard.raise_if_signalled(t, self._vent_actions())
             frame = self._latest_frame()
             q_measured = self._check_frame(frame, tick.woke, t)
             return self._sample(t, tick.woke, frame, q_measured, tick.woke - tick.deadline)
@@ -216,6 +219,8 @@ class RigPlant:
         for action in (self._vent_acknowledged, self.link.close, self.tracker.stop, self.tracker.close):
             try:
                 action()
+            except NothingToVent:
+                pass
             except Exception as exc:  # noqa: BLE001 -- every step of the shutdown must run
                 errors.append(f"{getattr(action, '__name__', 'stop')}: {exc}")
         if errors and self.fault is None:
@@ -287,6 +292,12 @@ class RigPlant:
                     f"(limits.max_stale_frames = {self.config.limits.max_stale_frames})", t))
             return NAN
         self._bad_frames = 0
+        q = self._checked_angle(frame, t)
+        self.estimator.update(self._frame_time(frame), q)
+        return q
+
+    def _checked_angle(self, frame, t: float) -> float:
+        """The frame's bending angle, after the finiteness and angle-limit checks."""
         q = self._angle(frame)
         if not math.isfinite(q):
             self._fault(safety.NonFinite(f"tracker angle {q!r} from frame {frame.frame_number}", t))
@@ -295,7 +306,6 @@ class RigPlant:
             self._fault(safety.AngleLimit(
                 f"measured angle {q:.4f} rad outside [limits.angle_min, limits.angle_max] = "
                 f"[{low:g}, {high:g}] rad", t))
-        self.estimator.update(self._frame_time(frame), q)
         return q
 
     def _sample(self, t: float, now: float, frame, q_measured: float, lateness: float) -> PlantSample:

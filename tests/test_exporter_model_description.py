@@ -149,6 +149,18 @@ def test_model_structure_from_jacobian_sparsity(oscillator):
     assert deps(outputs) == {"q": ["inertia.q"], "w": ["inertia.w"]}
     assert deps(derivatives) == {"der(inertia.q)": ["inertia.w"],
                                  "der(inertia.w)": ["inertia.q", "inertia.w", "u"]}
+    if version == 2:
+        initial = structure.find("InitialUnknowns")
+    else:
+        initial = [e for e in root.find("ModelStructure") if e.tag == "InitialUnknown"]
+    # In initialization the knowns are parameters, inputs and exact states:
+    # inertia.q = q0 is calculated, inertia.w (start 0) is exact, so
+    # q = q0, w = inertia.w, der(q) = inertia.w and
+    # der(w) = (u - (k[1] + k[2]*s(q0))*q0 - d*inertia.w)/J.
+    assert deps(initial) == {
+        "inertia.q": ["q0"], "q": ["q0"], "w": ["inertia.w"],
+        "der(inertia.q)": ["inertia.w"],
+        "der(inertia.w)": ["J", "d", "inertia.w", "k[1]", "k[2]", "q0", "u", "useAbs"]}
 
 
 def test_sources_and_build_description(oscillator):

@@ -31,21 +31,39 @@ def _format(value: float, type_: str) -> str:
     return repr(float(value))
 
 
-def _dependencies(ode: ExplicitOde):
-    """Sparsity of (xdot, y) on (x, u) and of the initial unknowns on (p, u)."""
-    def pattern(expr, wrt):
-        if expr.numel() == 0 or wrt.numel() == 0:
-            return [[] for _ in range(expr.numel())]
+def _pattern(expr: ca.SX, wrt: ca.SX) -> list[list[int]]:
+    """For each entry of ``expr``, the positions in ``wrt`` it depends on."""
+    deps = [[] for _ in range(expr.numel())]
+    if expr.numel() and wrt.numel():
         rows, cols = ca.jacobian_sparsity(expr, wrt).get_triplet()
-        deps = [[] for _ in range(expr.numel())]
         for r, c in zip(rows, cols):
             deps[r].append(c)
-        return deps
+    return deps
+
+
+def _dependencies(ode: ExplicitOde, exact_states: list[int]):
+    """Jacobian sparsity for ModelStructure.
+
+    In continuous time the knowns are the states and inputs; in
+    initialization they are the parameters, the inputs and the states whose
+    start is exact (the others are replaced by x0(p)).
+
+    Returns
+    -------
+    tuple
+        Dependencies of xdot and y on (x, u), and of xdot, y and x0 at the
+        start on (p, u, exact states).
+    """
     xu = ca.vertcat(ode.x, ode.u)
-    at_start = lambda e: ca.substitute(e, ode.x, ode.x0)
-    pu = ca.vertcat(ode.p, ode.u)
-    return (pattern(ode.xdot, xu), pattern(ode.y, xu),
-            pattern(at_start(ode.xdot), pu), pattern(at_start(ode.y), pu), pattern(ode.x0, pu))
+    calculated = [i for i in range(ode.x.numel()) if i not in exact_states]
+    x_calc = ca.vertcat(*[ode.x[i] for i in calculated]) if calculated else ca.SX(0, 1)
+    x0_calc = ca.vertcat(*[ode.x0[i] for i in calculated]) if calculated else ca.SX(0, 1)
+
+    def at_start(e):
+        return ca.substitute(e, x_calc, x0_calc) if calculated else e
+    knowns = ca.vertcat(ode.p, ode.u, *[ode.x[i] for i in exact_states])
+    return (_pattern(ode.xdot, xu), _pattern(ode.y, xu), _pattern(at_start(ode.xdot), knowns),
+            _pattern(at_start(ode.y), knowns), _pattern(ode.x0, knowns))
 
 
 def _units(variables: list[FmuVariable]) -> ET.Element | None:
@@ -205,14 +223,16 @@ def _variables_fmi3(root: ET.Element, variables: list[FmuVariable]) -> None:
 
 
 def _structure(root, ode, variables, fmi_version):
-    f_deps, g_deps, f0_deps, g0_deps, x0_deps = _dependencies(ode)
-    # columns of (x, u) and (p, u) -> variables
     state_var = {v.state_index: v for v in variables if v.state_index is not None}
+    exact = sorted(i for i, v in state_var.items() if v.initial == "exact")
+    f_deps, g_deps, f0_deps, g0_deps, x0_deps = _dependencies(ode, exact)
+    # columns of (x, u) and (p, u, exact states) -> variables
     input_var = {v.index: v for v in variables if v.kind == "MODEL_INPUT"}
     param_var = {v.index: v for v in variables if v.kind == "MODEL_PARAMETER"}
     nx, np_ = len(ode.states), len(ode.parameters)
     xu = [state_var[i] for i in range(nx)] + [input_var[i] for i in range(len(ode.inputs))]
-    pu = [param_var[i] for i in range(np_)] + [input_var[i] for i in range(len(ode.inputs))]
+    pu = [param_var[i] for i in range(np_)] + [input_var[i] for i in range(len(ode.inputs))] \
+        + [state_var[i] for i in exact]
     position = {v.name: i + 1 for i, v in enumerate(variables)}
     ref = (lambda v: position[v.name]) if fmi_version == 2 else (lambda v: v.vr)
     outputs = sorted((v for v in variables if v.causality == "output"), key=ref)

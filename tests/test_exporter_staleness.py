@@ -140,3 +140,20 @@ def test_compare_fmu_skips_binaries_built_by_other_compilers(tmp_path):
     assert problems == [] and "compilers differ" in notes[0]
     stale = _fake_fmu(tmp_path / "stale.fmu", description=b"<md2/>", compiler=b"gcc 13")
     assert compare_fmu(stale, old)[0] == ["old.fmu: modelDescription.xml differs"]
+
+
+def test_command_line_help():
+    import subprocess
+    import sys
+    result = subprocess.run([sys.executable, str(paths.REPO_ROOT / "scripts" / "build_fmus.py"),
+                             "--help"], capture_output=True, text=True, check=True)
+    for option in ("--library", "--out", "--fmi-version", "--model", "--check"):
+        assert option in result.stdout
+
+
+def test_command_line_reports_a_bad_library(tmp_path, capsys):
+    out = tmp_path / "fmus"
+    status = cli.main(["--library", str(tmp_path / "missing"), "--out", str(out)])
+    error = capsys.readouterr().err
+    assert status == 2 and "no .mo files" in error and "nothing was written" in error
+    assert not out.exists() and not list(tmp_path.glob(".build_fmus-*"))

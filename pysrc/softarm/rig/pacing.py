@@ -47,7 +47,7 @@ class Tick(NamedTuple):
 
 
 class PacingStats(NamedTuple):
-    """Summary of a paced run (times in milliseconds)."""
+    """Summary of a paced run (times in milliseconds; percentiles of absolute values)."""
 
     ticks: int
     missed_deadlines: int

@@ -199,3 +199,14 @@ def test_parameter_order_is_not_declaration_order():
     # (declaration order: b1, a2, bb.e). The exporter therefore numbers
     # variables by name (see test_exporter_model_description).
     assert names == ["bb.e", "b1", "a2"]
+
+
+def test_casadi_pin_keeps_what_the_backend_uses():
+    # pymoca's CasADi backend maps Modelica '/' to MX.__div__, which CasADi
+    # 3.8 removed: the exporter needs the pinned CasADi 3.7.x.
+    assert ca.__version__.startswith("3.7.")
+    assert hasattr(ca.MX, "__div__")
+    text = ("package P model M Real x(start = 1, fixed = true); "
+            "equation der(x) = -x/2; end M; end P;")
+    model = api.generate_model(W.parse_text(text), "P.M")
+    assert "/2" in str(model.equations[0]) or "0.5" in str(model.equations[0])

@@ -19,7 +19,7 @@ from softarm.exporter import export_fmu
 def fmus(tmp_path_factory):
     folder = tmp_path_factory.mktemp("fmus")
     built = {}
-    for model in ("Oscillator", "LinearLoop", "InitialEquation"):
+    for model in ("Oscillator", "LinearLoop", "InitialEquation", "StateOutput"):
         for version in (2, 3):
             built[model, version] = export_fmu(MINILIB, f"MiniLib.{model}",
                                                folder / f"{model}{version}.fmu", version,
@@ -82,3 +82,14 @@ def test_assert_fails_initialization(fmus):
     # The Modelica assert J > 0 is compiled into MODEL_INFO.checks.
     with pytest.raises(Exception):
         simulate_fmu(str(fmus["Oscillator", 2]), stop_time=1.0, start_values={"J": -1.0})
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_states_that_are_outputs(fmus, version):
+    from fmpy.validation import validate_fmu
+    path = str(fmus["StateOutput", version])
+    assert validate_fmu(path) == []
+    result = simulate_fmu(path, stop_time=2.0, output_interval=0.1, start_values={"x0": 3.0})
+    # der(x) = -r x, x(0) = x0 = 3, r = 0.5; der(z) = -z, z(0) = 1.
+    assert np.max(np.abs(result["x"] - 3.0 * np.exp(-0.5 * result["time"]))) < 1e-9
+    assert np.max(np.abs(result["z"] - np.exp(-result["time"]))) < 1e-9

@@ -94,4 +94,13 @@ package MiniLib "Small library exercising what the exporter must handle"
     end for;
     y = x[1] + x[2];
   end ArrayStates;
+  model StateOutput "Outputs that are states themselves"
+    parameter Real r = 0.5 "Decay rate";
+    parameter Real x0 = 2 "Initial value of x";
+    output Real x(start = x0, fixed = true) "Decaying output, start from a parameter";
+    output Real z(start = 1, fixed = true) "Decaying output, fixed start";
+  equation
+    der(x) = -r*x;
+    der(z) = -z;
+  end StateOutput;
 end MiniLib;

@@ -119,3 +119,34 @@ def test_plant_rhs_matches_spec_transcription(overrides):
         assert np.allclose([got[1], got[2], got[0]], expected, rtol=1e-10, atol=1e-12)
         assert np.array(g(0, [z, q, qd], [fx, fy, tau, u], p)).ravel().tolist() == [q, qd, z]
     assert np.array(x0(p)).ravel().tolist() == [0.0, 0.0, 0.0]
+
+
+def test_example_with_time_and_constants():
+    """SoftArm.Examples.HysteresisLoop: u = uAmplitude*sin(2*pi*f*time) inside the ODE.
+
+    Expected: tests/spec_reference.py with the same u(t) (SPEC section 1).
+    """
+    import math
+
+    import spec_reference
+    from softarm import paths
+    ode = to_ode(load(paths.LIBRARY_DIR, "SoftArm.Examples.HysteresisLoop",
+                      state_events="continuous"))
+    assert ode.u.numel() == 0 and [v.name for v in ode.states] == [
+        "plant.hysteresis.z", "plant.segment.q", "plant.segment.qd"]
+    names = [v.name for v in ode.parameters]
+    values = dict(spec_reference.PAPER)
+    p = []
+    for name in names:
+        key = name.removeprefix("plant.")
+        if key.startswith("k["):
+            p.append(values["k"][int(key[2:-1]) - 1])
+        else:
+            p.append(float({"uAmplitude": 1.5e-3, "f": 0.05}.get(key, values.get(key, 0.0))))
+    f = ca.Function("f", [ode.t, ode.x, ode.u, ode.p], [ode.xdot])
+    for t in (0.0, 3.7, 12.5, 41.0):
+        x = [0.05, 0.3, -0.2]  # z, q, qd
+        u = 1.5e-3 * math.sin(2 * math.pi * 0.05 * t)
+        expected = spec_reference.rhs(t, [x[1], x[2], x[0]], values, u=u)
+        got = np.array(f(t, x, [], p)).ravel()
+        assert np.allclose([got[1], got[2], got[0]], expected, rtol=1e-10, atol=1e-12)

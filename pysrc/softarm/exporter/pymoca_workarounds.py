@@ -22,12 +22,12 @@ that fails when the pinned behaviour changes (then the workaround can go).
    :func:`extract_asserts` takes them out of the flat class and turns each
    condition into an auxiliary variable ``cond ? 1 : 0`` the exporter lifts
    out again, so conditions arrive as CasADi expressions.
-5. ``noEvent`` and ``smooth`` are unknown to the CasADi backend (KeyError).
+5. ``noEvent`` and ``smooth`` are unknown to the CasADi backend ("Unknown
+   function noEvent"); after flattening they are ComponentRef operators.
    Without event handling both are the identity on their (last) argument:
    :func:`strip_event_operators` removes them (after
    :mod:`softarm.exporter.unsupported` has used them to tell event-free
    relations from event-generating ones).
-
 6. Modifier scope: in ``Segment seg(L = L)`` pymoca resolves the right-hand
    ``L`` inside ``seg`` (giving ``seg.L = seg.L``: a parameter bound to itself,
    or the residual ``seg.u - seg.u`` that still passes pymoca's balance check)
@@ -42,6 +42,10 @@ that fails when the pinned behaviour changes (then the workaround can go).
    :func:`inline_derived_types` replaces every short ``type X = Real(...)``
    (and demoted connector) by its built-in base type and copies the type's
    modifiers (``unit``, ``quantity``...) onto the component.
+
+Not corrected here: pymoca orders parameters differently from their
+declaration (components' first); :mod:`softarm.exporter.variables` numbers
+value references by name, so the order never matters.
 """
 
 from __future__ import annotations

@@ -60,3 +60,13 @@ def read_run(out_dir):
     meta = json.loads((out_dir / "metadata.json").read_text(encoding="utf-8"))
     events = read_event_log(out_dir / "emulator_events.jsonl")
     return np.atleast_1d(data), meta, events
+
+
+def assert_on_the_tick_grid(t, period, missed_deadlines):
+    """Rows on the control grid from t = 0; a gap only where the pacer skipped a missed tick."""
+    assert t[0] == 0.0
+    steps = np.diff(t) / period
+    whole = np.round(steps)
+    np.testing.assert_allclose(steps, whole, atol=1e-6)
+    assert np.all(whole >= 1)
+    assert int(np.sum(whole - 1)) <= missed_deadlines

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from rig_cosim import CosimRig
-from rig_hil_runs import read_run, run_hil
+from rig_hil_runs import assert_on_the_tick_grid, read_run, run_hil
 from softarm.paths import plant_fmu
 from softarm.plants.fmu import FmuPlant
 from softarm.rig.config import load_config
@@ -53,7 +53,8 @@ def test_sine_with_the_observer_tracks_like_the_cosimulated_rig(tmp_path, noise_
     # (Table 1); the emulated rig with the Aurora's noise must not be worse.
     assert summary["rmse"] < 0.102
     data, meta, events = read_run(tmp_path)
-    assert len(data) == 1001 and np.allclose(np.diff(data["time"]), PERIOD)
+    assert len(data) == 1001
+    assert_on_the_tick_grid(data["time"], PERIOD, meta["pacing"]["missed_deadlines"])
     assert np.all(np.isnan(data["z"]))  # the rig cannot measure z
     assert meta["controller"]["class"].endswith("ObserverBasedController")
     assert meta["dt_controller_s"] == pytest.approx(PERIOD)

@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 
-from rig_hil_runs import env, hil_command, read_run, run_hil, write_config
+from rig_hil_runs import assert_on_the_tick_grid, env, hil_command, read_run, run_hil, write_config
 
 PERIOD = 0.01  # 100 Hz, the default control rate
 WATCHDOG = 0.1  # limits.watchdog_timeout default
@@ -36,13 +36,14 @@ FAULTS = {
 }
 
 
-def check_log_complete(data, fault_time):
+def check_log_complete(data, meta):
     """Rows every period from t = 0 up to the last tick before the fault."""
     t = data["time"]
-    assert t[0] == 0.0
-    np.testing.assert_allclose(np.diff(t), PERIOD, atol=1e-9)
-    # The fault is detected at tick fault_time; the last recorded row is the one before it.
-    assert fault_time - PERIOD - 1e-9 <= t[-1] <= fault_time + 1e-9
+    fault_time = meta["fault"]["t"]
+    assert_on_the_tick_grid(t, PERIOD, meta["pacing"]["missed_deadlines"])
+    # The fault is detected at tick fault_time; the last recorded row is the one before it
+    # (or a skipped tick before, if that deadline was missed).
+    assert fault_time - 2 * PERIOD - 1e-9 <= t[-1] <= fault_time + 1e-9
     assert np.all(np.isfinite(data["q"]))
 
 
@@ -67,7 +68,7 @@ def test_injected_fault_vents_first_and_exits_3(tmp_path, name):
     data, meta, events = read_run(tmp_path)
     fault = meta["fault"]
     assert fault["kind"] == kind
-    check_log_complete(data, fault["t"])
+    check_log_complete(data, meta)
     injected = next(e for e in events if e.kind == "fault")
     vent = first_vent_after(events, injected.monotonic)
     assert vent.detail == vent_cause
@@ -92,7 +93,7 @@ def test_angle_outside_limits_vents_and_exits_3(tmp_path):
     assert summary["fault"] == "angle_limit" and "all chambers were vented" in proc.stderr
     data, meta, events = read_run(tmp_path)
     fault = meta["fault"]
-    check_log_complete(data, fault["t"])
+    check_log_complete(data, meta)
     # 0.5 sin(t) = 0.3 at t = 0.64 s; tracking lag and the 40 Hz frames delay it a little.
     assert 0.6 <= fault["t"] <= 1.0
     vent = first_vent_after(events, fault["detected_monotonic"])
@@ -123,7 +124,7 @@ def test_signal_vents_first_then_stops_with_exit_130(tmp_path, sig):
     data, meta, events = read_run(tmp_path)
     fault = meta["fault"]
     assert fault["kind"] == "interrupted"
-    check_log_complete(data, fault["t"])
+    check_log_complete(data, meta)
     # The flag is checked every tick: detected within a period of the signal ...
     assert fault["detected_monotonic"] - sent <= PERIOD + 0.005
     # ... and vented within a period of the detection.

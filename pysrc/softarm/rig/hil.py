@@ -334,18 +334,17 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
     HilOutcome
     """
     from softarm.rig.emulator_process import EmulatorProcess
+    from softarm.rig.hil_recorder import LiveRecorder
     from softarm.rig.plant import RigPlant
+    from softarm.rig.realtime import current_policy
     from softarm.rig.safety import SignalGuard
     from softarm.simulation.loop import run_loop
     from softarm.simulation.recorder import BASE_COLUMNS
     from softarm.simulation.results import run_metadata, write_results
-    from softarm.rig.hil_recorder import LiveRecorder
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     live = out_dir / "live.csv"
-    from softarm.rig.realtime import current_policy
-
     extra = {"out_dir": str(out_dir), "rig_config": config.to_dict(), "reference_name": reference_name,
              "mode": "emulator" if emulator else "rig", "scheduling_policy": current_policy()}
     with SignalGuard() as guard:

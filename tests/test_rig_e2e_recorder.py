@@ -1,4 +1,4 @@
-"""The HIL run's live recorder: rows reach the file as the run goes, fsync never in the loop thread."""
+"""The HIL run's live recorder: rows reach the file as the run goes, written and synced off the loop thread."""
 
 import os
 import threading

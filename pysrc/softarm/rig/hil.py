@@ -285,22 +285,35 @@ def exit_code_of(result) -> int:
     return 1
 
 
-def emulated_config(config, ports, noise_rad: float):
-    """``config`` with the emulator's ports and a rest-pose spread limit that fits its noise.
+EMULATOR_ACK_TIMEOUT = 0.05
+"""Least ``limits.ack_timeout`` used against the emulator [s] (see :func:`emulated_config`)."""
 
-    The rest pose is captured from frames whose orientation noise is
-    ``noise_rad`` per axis; their largest deviation from the mean is about
-    4-5 times that over 40 frames, so ``calibration.rest_pose_max_spread`` is
-    raised to ``6 * noise_rad`` when it is below (the emulated arm does hang
-    still).
+
+def emulated_config(config, ports, noise_rad: float):
+    """``config`` with the emulator's ports and two tolerances that fit an emulated rig.
+
+    - The rest pose is captured from frames whose orientation noise is
+      ``noise_rad`` per axis; their largest deviation from the mean is about
+      4-5 times that over 40 frames, so ``calibration.rest_pose_max_spread``
+      is raised to ``6 * noise_rad`` when it is below (the emulated arm does
+      hang still).
+    - The emulator is a Python process on a general-purpose kernel: on the
+      development machine (a shared virtual machine, kernel not preemptible)
+      it was seen to stop answering for up to 35 ms even under
+      ``SCHED_FIFO``, where the rig's micro-controller answers within a
+      millisecond. ``limits.ack_timeout`` is raised to
+      :data:`EMULATOR_ACK_TIMEOUT` (still below the 0.1 s watchdog) so that
+      such a pause is not reported as a missing acknowledgement.
     """
-    cal = config.calibration
+    cal, lim = config.calibration, config.limits
     spread = max(cal.rest_pose_max_spread, min(0.5, 6.0 * noise_rad))
+    ack_timeout = max(lim.ack_timeout, min(EMULATOR_ACK_TIMEOUT, 0.5 * lim.watchdog_timeout))
     return dataclasses.replace(
         config,
         ports=dataclasses.replace(config.ports, pressure_port=ports.pressure_port,
                                   tracker_port=ports.tracker_port),
-        calibration=dataclasses.replace(cal, rest_pose_max_spread=spread))
+        calibration=dataclasses.replace(cal, rest_pose_max_spread=spread),
+        limits=dataclasses.replace(lim, ack_timeout=ack_timeout))
 
 
 def run_experiment(config, controller, reference, *, duration: float, out_dir: Path,

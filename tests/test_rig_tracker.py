@@ -149,14 +149,16 @@ def test_requested_port_handle_must_exist(server):
     assert tracker.state == "closed"
 
 
-def test_tool_definition_file_is_written_with_pvwr(server, device, tmp_path):
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_tool_definition_file_is_written_with_pvwr(server, device, tmp_path, backend):
     rom = tmp_path / "tool.rom"
     rom.write_bytes(bytes(range(100)))
-    tracker = AuroraTracker(TrackerSettings(port=server.name, backend="pyserial", rom_path=str(rom)))
+    tracker = AuroraTracker(TrackerSettings(port=server.name, backend=backend, rom_path=str(rom)))
     tracker.connect()
-    # 100 bytes are sent as two 64-byte PVWR chunks, zero padded.
+    # 64-byte PVWR chunks, zero padded: 100 bytes -> 2 chunks.
     assert list(device.commands).count("PVWR") == 2
     assert tracker.handle == 0x01  # the PHRQ handle comes first among the enabled ones
+    assert tracker.start().status is FrameStatus.OK
     tracker.close()
 
 

@@ -38,6 +38,13 @@ class BackendError(RuntimeError):
         self.kind = kind
 
 
+def rom_chunks(path: Path) -> List[Tuple[int, str]]:
+    """A tool definition file as PVWR chunks: (address, 128 hex digits), zero padded, at most 1 kB."""
+    data = path.read_bytes()[:1024]
+    data += bytes(-len(data) % 64)
+    return [(address, data[address:address + 64].hex().upper()) for address in range(0, len(data), 64)]
+
+
 @contextlib.contextmanager
 def _decoding(what: str):
     """Turn a malformed reply into a protocol BackendError."""
@@ -251,11 +258,9 @@ class SerialBackend:
         self.okay("INIT")
 
     def _load_rom(self, path: Path) -> None:
-        data = path.read_bytes()[:1024]
-        data += bytes(-len(data) % 64)
         handle = int(self.command("PHRQ", TOOL_REQUEST), 16)
-        for address in range(0, len(data), 64):
-            self.okay("PVWR", f"{handle:02X}{address:04X}{data[address:address + 64].hex().upper()}")
+        for address, chunk in rom_chunks(path):
+            self.okay("PVWR", f"{handle:02X}{address:04X}{chunk}")
 
 
 class NdicapiBackend:
@@ -317,9 +322,10 @@ class NdicapiBackend:
         firmware = api.ndiVER(self._device, 0)
         if self.settings.rom_path:
             self._command(f"PHRQ:{TOOL_REQUEST}")
-            handle = api.ndiGetPHRQHandle(self._device)
-            if api.ndiPVWRFromFile(self._device, handle, self.settings.rom_path) != 0:
-                raise BackendError("device", f"writing the tool definition {self.settings.rom_path!r} failed")
+            handle = int(api.ndiGetPHRQHandle(self._device))
+            # Not ndiPVWRFromFile: like ndiProbe it holds the GIL for the whole transfer.
+            for address, chunk in rom_chunks(Path(self.settings.rom_path)):
+                self._command(f"PVWR:{handle:02X}{address:04X}{chunk}")
         for _ in range(4):
             self._command("PHSR:02")
             count = api.ndiGetPHSRNumberOfHandles(self._device)

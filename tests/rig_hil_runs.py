@@ -43,8 +43,13 @@ def run_hil(out_dir, *args, config=None, timeout=120):
     proc = subprocess.run(hil_command(out_dir, *args, config=config), capture_output=True, text=True,
                           timeout=timeout, env=env())
     lines = [line for line in proc.stdout.splitlines() if line.strip()]
-    summary = json.loads(lines[-1]) if lines else None
+    # Strict JSON (no NaN): parse_constant rejects NaN/Infinity.
+    summary = json.loads(lines[-1], parse_constant=_reject) if lines else None
     return proc, summary
+
+
+def _reject(name):
+    raise ValueError(f"{name} is not JSON")
 
 
 def write_config(folder, extra=""):

@@ -154,12 +154,21 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return EXIT_USAGE
     summary = outcome.summary()
     if args.json:
-        print(json.dumps(summary), flush=True)
+        # Strict JSON for other tools: NaN/inf (e.g. no settling time) become null.
+        print(json.dumps(_finite_or_none(summary), allow_nan=False), flush=True)
     else:
         print(outcome.text_report(), flush=True)
     if outcome.exit_code != EXIT_OK:
         print(f"hil_experiment: {outcome.fault_message}", file=sys.stderr, flush=True)
     return outcome.exit_code
+
+
+def _finite_or_none(value):
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def build_controller(name: str, config):

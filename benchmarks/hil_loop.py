@@ -15,6 +15,7 @@ deadline, compute <= 5 % of the period.
 
 import argparse
 import json
+import math
 import sys
 import tempfile
 from pathlib import Path
@@ -51,6 +52,15 @@ def run_rate(rate: float, duration: float, out_dir: Path) -> dict:
     }
 
 
+def _strict(value):
+    """NaN/inf as null, so the output is strict JSON."""
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rates", type=float, nargs="+", default=[100.0, 500.0], metavar="HZ")
@@ -75,7 +85,7 @@ def main(argv=None) -> int:
                                      and first["missed_deadlines"] == 0
                                      and first["compute_fraction"] <= GOAL_100HZ["compute_fraction"])
     if args.json:
-        print(json.dumps(results))
+        print(json.dumps(_strict(results), allow_nan=False))
     else:
         for name, r in results.items():
             if not isinstance(r, dict) or "ticks" not in r:

@@ -65,3 +65,16 @@ def test_sine_with_the_observer_tracks_like_the_cosimulated_rig(tmp_path, noise_
                 "missed_deadlines"):
         assert key in summary
     assert not (tmp_path / "live.csv").exists()  # replaced by the final timeseries.csv
+
+
+@pytest.mark.slow
+def test_a_faster_loop_rate_runs_the_controller_at_that_rate(tmp_path):
+    proc, summary = run_hil(tmp_path, "--controller", "observer", "--reference", "sine",
+                            "--duration", "3", "--rate", "250")
+    assert proc.returncode == 0, proc.stderr
+    assert summary["steps"] == 750
+    data, meta, _ = read_run(tmp_path)
+    assert meta["dt_controller_s"] == pytest.approx(1 / 250)  # controller dt = 1/rate
+    assert_on_the_tick_grid(data["time"], 1 / 250, meta["pacing"]["missed_deadlines"])
+    # Same bound as above: the paper's experimental RMSE of this controller (Table 1).
+    assert summary["rmse"] < 0.102

@@ -38,6 +38,7 @@ from typing import Callable, List, Optional, Tuple
 
 from softarm.plants.base import PlantSample
 from softarm.rig import safety
+from softarm.rig.realtime import raise_loop_priority
 from softarm.rig.safety import NothingToVent, RigFault, SignalGuard, VentUnconfirmed, vent_first
 
 __all__ = ["RigPlant", "classify_link_error", "classify_tracker_error"]
@@ -163,6 +164,8 @@ class RigPlant:
             self.guard.raise_if_signalled(self._t, self._vent_actions())
             self.link.start()
             self._armed = True
+            # Every helper thread exists now: put the loop above them (SCHED_FIFO only).
+            raise_loop_priority()
             self.actuation.reset()
             self._mono_start = self.pacer.start()
             frame = self._latest_frame()

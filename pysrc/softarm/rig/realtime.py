@@ -51,3 +51,28 @@ def current_policy() -> str:
     names = {getattr(os, n): n for n in ("SCHED_OTHER", "SCHED_FIFO", "SCHED_RR", "SCHED_BATCH",
                                          "SCHED_IDLE") if hasattr(os, n)}
     return names.get(policy, str(policy))
+
+
+LOOP_PRIORITY_BOOST = 10
+"""How far the control loop's thread is raised above its helpers (see :func:`raise_loop_priority`)."""
+
+
+def raise_loop_priority(boost: int = LOOP_PRIORITY_BOOST) -> Optional[int]:
+    """Raise the calling thread above the other ``SCHED_FIFO`` threads, if it is one of them.
+
+    Threads inherit their creator's priority, so the tracker's reader thread,
+    the CSV writer thread and the emulator process all run at the priority
+    :func:`enable_realtime` set. When the loop's thread wakes on a CPU busy
+    with one of them, an equal priority would make it wait for that thread to
+    block; a higher one preempts it. Called by the rig plant once its helper
+    threads exist. Does nothing (returns None) unless the thread is under
+    ``SCHED_FIFO``; otherwise returns the new priority.
+    """
+    if not hasattr(os, "sched_getscheduler") or os.sched_getscheduler(0) != os.SCHED_FIFO:
+        return None
+    priority = min(99, os.sched_getparam(0).sched_priority + int(boost))
+    try:
+        os.sched_setparam(0, os.sched_param(priority))
+    except OSError:
+        return None
+    return priority

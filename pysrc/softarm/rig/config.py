@@ -128,12 +128,36 @@ class FilterConfig:
 class TrackerConfig:
     """NDI Aurora options."""
 
-    backend: str = "pyserial"
-    """``"pyserial"`` (the project's NDI subset) or ``"ndicapi"``."""
+    backend: str = "auto"
+    """``"ndicapi"`` (NDI's own C library, for device paths), ``"pyserial"``
+    (the project's NDI subset, any pyserial URL) or ``"auto"``: ndicapi for a
+    device path when it is installed, pyserial otherwise."""
     port_handle: int = 0
     """Port handle to use; 0 takes the first enabled one."""
     rom_path: str = ""
     """SROM file for a passive tool; empty for wired Aurora sensors."""
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains of the controllers on the rig (the co-simulation classes, unchanged)."""
+
+    observer_Kc: float = 80.0
+    """Observer-based controller (eq. 11): tracking gain Kc [1/s] (paper: 80)."""
+    observer_lambda: float = 12.0
+    """Observer-based controller: sliding-surface slope lambda [1/s] (paper: 12)."""
+    observer_Lobs: float = 3000.0
+    """I&I observer gain Lobs (paper: 3000)."""
+    adaptive_F: float = 7.5e-5
+    """Adaptive controller (eq. 33): feedback gain F [N m s/rad]. The paper's
+    simulation value 1.5e-4 gives F/M ~ 160 1/s, too fast for 40 Hz tracker
+    frames and the velocity estimator's lag: the loop goes unstable on the
+    emulated rig chain, while 7.5e-5 tracks (see docs/hil.md)."""
+    adaptive_lambda: float = 7.0
+    """Adaptive controller: lambda_a [1/s] (paper: 7)."""
+    adaptive_gamma: str = "experiment"
+    """Adaptation gain preset: ``"experiment"`` = diag(10000, 1000, 100, 10, 10, 10)
+    (the paper's rig tuning) or ``"simulation"`` = 200 I."""
 
 
 @dataclass(frozen=True)
@@ -158,6 +182,7 @@ class RigConfig:
     rates: RatesConfig = RatesConfig()
     filter: FilterConfig = FilterConfig()
     tracker: TrackerConfig = TrackerConfig()
+    controller: ControllerConfig = ControllerConfig()
     emulator: EmulatorConfig = EmulatorConfig()
 
     @property
@@ -177,6 +202,7 @@ _SECTIONS = {
     "rates": RatesConfig,
     "filter": FilterConfig,
     "tracker": TrackerConfig,
+    "controller": ControllerConfig,
     "emulator": EmulatorConfig,
 }
 _REQUIRED = {("ports", "pressure_port"), ("ports", "tracker_port")}
@@ -286,7 +312,7 @@ def _merge_defaults(data: Mapping[str, Any], check: _Checker) -> Dict[str, Dict[
 
 def _check_sections(raw: Dict[str, Dict[str, Any]], c: _Checker) -> Dict[str, Dict[str, Any]]:
     """Typed values per section (None where a value is bad)."""
-    ports, cal, lim, rates, filt, trk, emu = (raw[s] for s in _SECTIONS)
+    ports, cal, lim, rates, filt, trk, ctl, emu = (raw[s] for s in _SECTIONS)
     out = {
         "ports": dict(
             pressure_port=c.text("ports.pressure_port", ports.get("pressure_port", ""), allow_empty=False)
@@ -335,9 +361,21 @@ def _check_sections(raw: Dict[str, Dict[str, Any]], c: _Checker) -> Dict[str, Di
                                        lo_open=True, unit="rad"),
         ),
         "tracker": dict(
-            backend=c.text("tracker.backend", trk["backend"], ("pyserial", "ndicapi")),
+            backend=c.text("tracker.backend", trk["backend"], ("auto", "ndicapi", "pyserial")),
             port_handle=c.integer("tracker.port_handle", trk["port_handle"], 0, 255),
             rom_path=c.text("tracker.rom_path", trk["rom_path"]),
+        ),
+        "controller": dict(
+            observer_Kc=c.number("controller.observer_Kc", ctl["observer_Kc"], 0.0, lo_open=True, unit="1/s"),
+            observer_lambda=c.number("controller.observer_lambda", ctl["observer_lambda"], 0.0, lo_open=True,
+                                     unit="1/s"),
+            observer_Lobs=c.number("controller.observer_Lobs", ctl["observer_Lobs"], 0.0, lo_open=True),
+            adaptive_F=c.number("controller.adaptive_F", ctl["adaptive_F"], 0.0, lo_open=True,
+                                unit="N m s/rad"),
+            adaptive_lambda=c.number("controller.adaptive_lambda", ctl["adaptive_lambda"], 0.0, lo_open=True,
+                                     unit="1/s"),
+            adaptive_gamma=c.text("controller.adaptive_gamma", ctl["adaptive_gamma"],
+                                  ("experiment", "simulation")),
         ),
         "emulator": dict(
             noise_rad=c.number("emulator.noise_rad", emu["noise_rad"], 0.0, 1.0, unit="rad"),

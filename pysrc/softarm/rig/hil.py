@@ -175,20 +175,22 @@ def build_controller(name: str, config):
     """The co-simulation controller class ``name`` with ``dt`` = the control period.
 
     Both use the nominal plant parameters (from the committed FMU) and the
-    paper's gains; the adaptive controller uses the paper's experiment tuning
-    of ``Gamma`` (SPEC section 4).
+    gains of the configuration's ``[controller]`` section: the paper's gains
+    by default, with the adaptive controller on the paper's experiment tuning
+    of ``Gamma`` (SPEC section 4) and a lower ``F`` (see ``ControllerConfig``).
     """
     dt = config.control_period
+    gains = config.controller
     if name == "observer":
         from softarm.control.observer_based import ObserverBasedController
 
-        return ObserverBasedController(dt=dt)
+        return ObserverBasedController(dt=dt, Kc=gains.observer_Kc, lam=gains.observer_lambda,
+                                       Lobs=gains.observer_Lobs)
     if name == "adaptive":
-        from softarm.control import adaptive
+        from softarm.control.adaptive import AdaptiveController
 
-        preset = getattr(adaptive, "EXPERIMENT_GAMMA", None)
-        kwargs = {} if preset is None else {"Gamma": preset}
-        return adaptive.AdaptiveController(dt=dt, **kwargs)
+        return AdaptiveController(dt=dt, F=gains.adaptive_F, lam_a=gains.adaptive_lambda,
+                                  Gamma=gains.adaptive_gamma)
     raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
 
 
@@ -401,7 +403,9 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
     meta = run_metadata(result, plant=None, controller=controller, reference=reference,
                         duration=duration, extra=extra)
     meta["plant"] = {"class": "softarm.rig.plant.RigPlant", "step_size": plant.step_size,
-                     "extra_columns": list(plant.extra_columns)}
+                     "extra_columns": list(plant.extra_columns),
+                     "tracker_backend": getattr(plant.tracker, "backend_name", ""),
+                     "tracker_firmware": getattr(plant.tracker, "firmware", "")}
     title = f"HIL ({extra['mode']}): {getattr(controller, 'name', type(controller).__name__)} " \
             f"controller, {reference_name} reference, RMSE {result.metrics.rmse:.4g} rad"
     files = write_results(out_dir, result, meta, plots=plots, title=title)

@@ -228,6 +228,8 @@ class AuroraTracker:
             backend = NdicapiBackend(settings) if settings.resolved_backend() == "ndicapi" \
                 else SerialBackend(settings)
         self._backend = backend
+        self.backend_name = type(backend).__name__
+        """Which backend talks to the device (``NdicapiBackend``, ``SerialBackend``)."""
         self.firmware = ""
         """``VER 0`` text of the connected device."""
         self.handle: Optional[int] = None

@@ -78,3 +78,27 @@ def test_a_faster_loop_rate_runs_the_controller_at_that_rate(tmp_path):
     assert_on_the_tick_grid(data["time"], 1 / 250, meta["pacing"]["missed_deadlines"])
     # Same bound as above: the paper's experimental RMSE of this controller (Table 1).
     assert summary["rmse"] < 0.102
+
+
+@pytest.mark.slow
+def test_adaptive_controller_tracks_on_the_emulated_rig(tmp_path):
+    """The adaptive baseline with the rig tuning ([controller] defaults: the
+    paper's experiment Gamma, F = 7.5e-5) completes the sine on the emulator.
+    With the simulation's F = 1.5e-4 the 40 Hz frames and the estimator's lag
+    make the loop unstable (angle limit tripped near 3 s: the co-simulated
+    chain shows the same), which is why the rig default is lower."""
+    proc, summary = run_hil(tmp_path, "--controller", "adaptive", "--reference", "sine",
+                            "--duration", "8")
+    assert proc.returncode == 0, proc.stderr
+    assert summary["stop_reason"] == "completed"
+    # Paper, Table 1: the adaptive controller's experimental sine RMSE is
+    # 0.2030 rad; the emulated rig (0.035 rad noise) must do no worse
+    # (measured 0.10 rad over 10 s).
+    assert summary["rmse"] < 0.203
+    config = load_config(None, {"ports.pressure_port": "x", "ports.tracker_port": "x",
+                                "controller.adaptive_F": 1.5e-4})
+    plant = CosimRig(FmuPlant(plant_fmu(2), step_size=1e-3), config, 0.035, 0)
+    unstable = run_loop(plant, build_controller("adaptive", config), build_reference("sine"), 8.0)
+    # The simulation's F on the same chain: the error grows past 0.3 rad RMS
+    # (measured 0.57 rad), against < 0.01 rad with the true velocity at 100 Hz.
+    assert unstable.metrics.rmse > 0.3

@@ -16,6 +16,7 @@ deadline, compute <= 5 % of the period.
 import argparse
 import json
 import math
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -79,9 +80,10 @@ def main(argv=None) -> int:
         for rate in args.rates:
             results[f"{rate:g}Hz"] = run_rate(rate, args.duration, Path(tmp) / f"{rate:g}")
     first = results.get("100Hz")
-    results["load_average"] = list(__import__("os").getloadavg())
+    results["load_average"] = list(os.getloadavg())
     if first is not None:
-        results["goal_100Hz_met"] = (first["period_error_p99_ms"] <= GOAL_100HZ["period_error_p99_ms"]
+        results["goal_100Hz_met"] = (first["stop_reason"] == "completed"
+                                     and first["period_error_p99_ms"] <= GOAL_100HZ["period_error_p99_ms"]
                                      and first["missed_deadlines"] == 0
                                      and first["compute_fraction"] <= GOAL_100HZ["compute_fraction"])
     if args.json:

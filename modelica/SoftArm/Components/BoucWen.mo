@@ -18,7 +18,9 @@ block BoucWen "Bouc-Wen hysteresis state (Song and Der Kiureghian notation)"
 equation
   // |z|^(n-1)*z is written sign(z)*|z|^n: for a real n the power is only
   // ever taken of a non-negative number, and it is 0 (not NaN) at z = 0.
-  der(z) = A*v - beta*abs(v)*sign(z)*abs(z)^n - gamma*v*abs(z)^n;
+  // sign(z)*|z|^n is continuous (and zero) where sign switches, so no event
+  // is needed there: noEvent says so.
+  der(z) = A*v - beta*abs(v)*noEvent(sign(z))*abs(z)^n - gamma*v*abs(z)^n;
   annotation (
     Icon(coordinateSystem(extent={{-100,-100},{100,100}}), graphics={
       Rectangle(extent={{-100,100},{100,-100}}, lineColor={0,0,127},

@@ -24,9 +24,10 @@ equation
   // above it, so the switch is continuous to rounding. 1 - cos(q) is written 2*sin(q/2)^2 (no cancellation).
   // The series is the else-branch: a tool that evaluates the expression
   // before its relations are initialised (rumoca does) then gets a finite value.
-  Jx = if abs(q) >= qSeries then L*(q*sin(q) - 2*sin(q/2)^2)/q^2
+  // Continuous at the switch, so it needs no event: noEvent.
+  Jx = if noEvent(abs(q) >= qSeries) then L*(q*sin(q) - 2*sin(q/2)^2)/q^2
        else L*(1/2 - q^2/8 + q^4/144 - q^6/5760 + q^8/403200);
-  Jy = if abs(q) >= qSeries then L*(q*cos(q) - sin(q))/q^2
+  Jy = if noEvent(abs(q) >= qSeries) then L*(q*cos(q) - sin(q))/q^2
        else L*(-q/3 + q^3/30 - q^5/840 + q^7/45360);
   tau = Jx*F_x + Jy*F_y;
   annotation (

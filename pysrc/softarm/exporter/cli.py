@@ -25,10 +25,7 @@ from .solver_settings import DEFAULT_REL_TOL
 from .staleness import compare_trees
 
 MODELS = {
-    # The plant's relations (the series switch of the tip-force Jacobian and
-    # sign(z)*|z|^n of Bouc-Wen) are continuous where they switch, so they are
-    # exact without event detection; the exporter lists each one it accepts.
-    "SoftArm.Plant": {"state_events": "continuous"},
+    "SoftArm.Plant": {},
 }
 """Models exported into ``fmus/``, with their export options."""
 

@@ -26,13 +26,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "pysrc"))
 GOAL_100HZ = {"period_error_p99_ms": 0.5, "missed_deadlines": 0, "compute_fraction": 0.05}
 
 
-def run_rate(rate: float, duration: float, out_dir: Path) -> dict:
+def run_rate(rate: float, duration: float, out_dir: Path, tracker_backend: str = "auto") -> dict:
     from softarm.rig.config import load_config
     from softarm.rig.hil import EMULATOR_PORT_PLACEHOLDER, build_controller, build_reference, run_experiment
 
     overrides = {"ports.pressure_port": EMULATOR_PORT_PLACEHOLDER,
                  "ports.tracker_port": EMULATOR_PORT_PLACEHOLDER,
-                 "rates.control_hz": rate}
+                 "rates.control_hz": rate, "tracker.backend": tracker_backend}
     config = load_config(None, overrides)
     outcome = run_experiment(config, build_controller("observer", config), build_reference("sine"),
                              duration=duration, out_dir=out_dir, emulator=True, plots=False,
@@ -67,6 +67,8 @@ def main(argv=None) -> int:
     parser.add_argument("--rates", type=float, nargs="+", default=[100.0, 500.0], metavar="HZ")
     parser.add_argument("--duration", type=float, default=60.0, metavar="S")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--tracker-backend", choices=("auto", "ndicapi", "pyserial"), default="auto",
+                        help="tracker.backend of the run (default auto: ndicapi on the pseudo-terminal)")
     parser.add_argument("--realtime", action="store_true",
                         help="run loop and emulator under SCHED_FIFO (softarm.rig.realtime)")
     args = parser.parse_args(argv)
@@ -78,7 +80,8 @@ def main(argv=None) -> int:
         results["scheduling"] = "SCHED_FIFO" if why_not is None else f"normal ({why_not})"
     with tempfile.TemporaryDirectory() as tmp:
         for rate in args.rates:
-            results[f"{rate:g}Hz"] = run_rate(rate, args.duration, Path(tmp) / f"{rate:g}")
+            results[f"{rate:g}Hz"] = run_rate(rate, args.duration, Path(tmp) / f"{rate:g}",
+                                               args.tracker_backend)
     first = results.get("100Hz")
     results["load_average"] = list(os.getloadavg())
     if first is not None:

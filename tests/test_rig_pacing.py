@@ -113,3 +113,19 @@ def test_validation_and_life_cycle():
     with pytest.raises(RuntimeError, match="start"):
         Pacer(0.01).wait()
     assert Pacer(0.01).stats().ticks == 0
+
+
+def test_frozen_heap_keeps_the_start_up_heap_out_of_collections():
+    """Inside ``frozen_heap`` the objects that existed before are in the
+    permanent generation (gc.get_freeze_count), so a full collection does not
+    walk them; on exit they are collectable again."""
+    import gc
+
+    from softarm.rig.realtime import frozen_heap
+
+    before = len(gc.get_objects())
+    with frozen_heap():
+        # Everything tracked at entry (at least what was there just before) is frozen.
+        assert gc.get_freeze_count() >= 0.9 * before
+        assert gc.isenabled()
+    assert gc.get_freeze_count() == 0

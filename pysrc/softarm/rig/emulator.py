@@ -462,7 +462,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         else:
             print(f"pressure controller on {ports.pressure_port}\nNDI Aurora on {ports.tracker_port}\n"
                   "serving; Ctrl-C to stop", flush=True)
-        emulator.serve(stop, parent_pid=os.getppid() if args.exit_with_parent else None)
+        from softarm.rig.realtime import frozen_heap
+
+        with frozen_heap():  # its replies and frames are as time-critical as the host's loop
+            emulator.serve(stop, parent_pid=os.getppid() if args.exit_with_parent else None)
     except Exception as exc:  # noqa: BLE001 -- reported, exit code says it failed
         print(f"rig_emulator: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1

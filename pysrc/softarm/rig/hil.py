@@ -360,7 +360,7 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
     from softarm.rig.emulator_process import EmulatorProcess
     from softarm.rig.hil_recorder import LiveRecorder
     from softarm.rig.plant import RigPlant
-    from softarm.rig.realtime import current_policy
+    from softarm.rig.realtime import current_policy, frozen_heap
     from softarm.rig.safety import SignalGuard
     from softarm.simulation.loop import run_loop
     from softarm.simulation.recorder import BASE_COLUMNS
@@ -388,7 +388,8 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
                              rig_config=config.to_dict())
             plant = RigPlant(config, guard=guard)
             recorder = LiveRecorder(BASE_COLUMNS + plant.extra_columns, stream_path=live)
-            result = run_loop(plant, controller, reference, duration, recorder=recorder)
+            with frozen_heap():
+                result = run_loop(plant, controller, reference, duration, recorder=recorder)
             if process is not None and not result.completed:
                 # The emulated rig outlives the host, as the real one does: give its
                 # watchdog the time to act (and log it) when the host could not vent.

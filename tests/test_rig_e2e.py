@@ -83,7 +83,7 @@ def test_a_faster_loop_rate_runs_the_controller_at_that_rate(tmp_path):
 @pytest.mark.slow
 def test_adaptive_controller_tracks_on_the_emulated_rig(tmp_path):
     """The adaptive baseline with the rig tuning ([controller] defaults: the
-    paper's experiment Gamma, F = 7.5e-5) completes the sine on the emulator.
+    paper's experiment Gamma, F = 5e-5) completes the sine on the emulator.
     With the simulation's F = 1.5e-4 the 40 Hz frames and the estimator's lag
     make the loop unstable (angle limit tripped near 3 s: the co-simulated
     chain shows the same), which is why the rig default is lower."""
@@ -93,7 +93,8 @@ def test_adaptive_controller_tracks_on_the_emulated_rig(tmp_path):
     assert summary["stop_reason"] == "completed"
     # Paper, Table 1: the adaptive controller's experimental sine RMSE is
     # 0.2030 rad; the emulated rig (0.035 rad noise) must do no worse
-    # (measured 0.10 rad over 10 s).
+    # (measured 0.076-0.080 rad over 10 s; the co-simulated chain gives
+    # 0.069-0.083 rad over 8 seeds).
     assert summary["rmse"] < 0.203
     config = load_config(None, {"ports.pressure_port": "x", "ports.tracker_port": "x",
                                 "controller.adaptive_F": 1.5e-4})

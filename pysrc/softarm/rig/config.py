@@ -148,11 +148,11 @@ class ControllerConfig:
     """Observer-based controller: sliding-surface slope lambda [1/s] (paper: 12)."""
     observer_Lobs: float = 3000.0
     """I&I observer gain Lobs (paper: 3000)."""
-    adaptive_F: float = 7.5e-5
+    adaptive_F: float = 5e-5
     """Adaptive controller (eq. 33): feedback gain F [N m s/rad]. The paper's
     simulation value 1.5e-4 gives F/M ~ 160 1/s, too fast for 40 Hz tracker
     frames and the velocity estimator's lag: the loop goes unstable on the
-    emulated rig chain, while 7.5e-5 tracks (see docs/hil.md)."""
+    emulated rig chain, while 5e-5 tracks (see docs/hil.md)."""
     adaptive_lambda: float = 7.0
     """Adaptive controller: lambda_a [1/s] (paper: 7)."""
     adaptive_gamma: str = "experiment"

@@ -38,14 +38,47 @@ def hil_command(out_dir, *args, config=None):
     return command
 
 
+HOST_STALL_MS = 40.0
+"""A host period this much late means the machine froze the loop (not the code under test)."""
+
+
 def run_hil(out_dir, *args, config=None, timeout=120):
-    """Run the HIL script to the end; return (CompletedProcess, summary dict or None)."""
+    """Run the HIL script to the end; return (CompletedProcess, summary dict or None).
+
+    This virtual machine sometimes freezes a process for 40-120 ms (a bare
+    Python sleep loop, alone on the machine, measured 84 ms within 2 min),
+    longer than the acknowledgement timeout and the device watchdog. The rig
+    then faults and vents, which is the right reaction but not what a test
+    asks about. So a run that stopped early while the host's pacer saw such
+    a freeze, or the emulator logged itself ``descheduled``, is run once
+    more; the second run's outcome counts, whatever it is.
+    """
+    proc, summary = _run_once(out_dir, args, config, timeout)
+    if summary is not None and summary.get("stop_reason") != "completed" and _machine_froze(out_dir):
+        for name in ("timeseries.csv", "metadata.json", "emulator_events.jsonl"):
+            (Path(out_dir) / name).unlink(missing_ok=True)  # the emulator appends to its log
+        proc, summary = _run_once(out_dir, args, config, timeout)
+    return proc, summary
+
+
+def _run_once(out_dir, args, config, timeout):
     proc = subprocess.run(hil_command(out_dir, *args, config=config), capture_output=True, text=True,
                           timeout=timeout, env=env())
     lines = [line for line in proc.stdout.splitlines() if line.strip()]
     # Strict JSON (no NaN): parse_constant rejects NaN/Infinity.
     summary = json.loads(lines[-1], parse_constant=_reject) if lines else None
     return proc, summary
+
+
+def _machine_froze(out_dir) -> bool:
+    out_dir = Path(out_dir)
+    try:
+        meta = json.loads((out_dir / "metadata.json").read_text(encoding="utf-8"))
+        events = read_event_log(out_dir / "emulator_events.jsonl")
+    except (OSError, ValueError):
+        return False
+    host_worst = (meta.get("pacing") or {}).get("period_error_max_ms") or 0.0
+    return host_worst > HOST_STALL_MS or any(e.kind == "descheduled" for e in events)
 
 
 def _reject(name):

@@ -101,3 +101,28 @@ def test_fault_plan_is_checked_before_anything_opens():
     message = str(raised.value)
     for problem in ("noise_rad", "stall_after", "close_port"):
         assert problem in message
+
+
+class FrozenOnce(HeldAngle):
+    """Physics double whose tenth step blocks for 0.1 s, as a frozen process would."""
+
+    def advance(self):
+        if len(self.moments) == 10 and not getattr(self, "frozen", False):
+            self.frozen = True
+            time.sleep(0.1)
+        return super().advance()
+
+
+def test_a_frozen_emulator_logs_that_it_was_descheduled():
+    # A service round takes about one physics step (1 ms); a 0.1 s gap is the
+    # process not running, and the log must say so, so that a fault it causes
+    # on the host (a late ACK) can be told apart from the code under test.
+    physics = FrozenOnce()
+    with RigEmulator(config(), EmulatorOptions(noise_rad=0.0), physics=lambda: physics) as emulator:
+        deadline = time.monotonic() + 2.0
+        while not emulator.events.events("descheduled") and time.monotonic() < deadline:
+            time.sleep(0.01)
+        events = emulator.events.events("descheduled")
+    assert len(events) == 1
+    gap_ms = float(events[0].detail.split()[0])
+    assert 90 <= gap_ms <= 1000

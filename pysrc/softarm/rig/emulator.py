@@ -41,6 +41,10 @@ from softarm.rig.pty_port import PtyPort
 __all__ = ["EmulatorOptions", "EmulatorPorts", "RigEmulator", "build_parser", "main"]
 
 
+DESCHEDULED_S = 0.04
+"""A gap between two service rounds longer than this [s] is logged as ``descheduled``."""
+
+
 @dataclass(frozen=True)
 class EmulatorPorts:
     """Where the host finds the emulated devices (pyserial URLs)."""
@@ -248,9 +252,16 @@ class RigEmulator:
         stop = stop or self._stop
         step = self.options.physics_step
         next_parent_check = 0.0
+        last_round = self._clock()
         try:
             while not (stop.is_set() or self._stop.is_set()):
                 now = self._clock()
+                if now - last_round > DESCHEDULED_S:
+                    # The process itself did not run (a round takes about one physics
+                    # step): logged, so a fault it causes is not taken for the host's.
+                    self.events.add("descheduled", now - self._t0,
+                                    f"{(now - last_round) * 1e3:.0f} ms between service rounds")
+                last_round = now
                 if parent_pid is not None and now >= next_parent_check:
                     next_parent_check = now + 0.2
                     if os.getppid() != parent_pid:

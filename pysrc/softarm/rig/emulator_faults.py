@@ -78,7 +78,8 @@ class EmulatorEvent:
     Attributes
     ----------
     kind
-        ``"serving"``, ``"fault"``, ``"vent"``, ``"port_closed"``, ``"stopped"``.
+        ``"serving"``, ``"fault"``, ``"vent"``, ``"port_closed"``, ``"stopped"``,
+        ``"descheduled"`` (the emulator process itself did not run for a while).
     t
         Emulator time [s].
     monotonic

@@ -123,9 +123,10 @@ def test_frozen_heap_keeps_the_start_up_heap_out_of_collections():
 
     from softarm.rig.realtime import frozen_heap
 
+    gc.collect()  # what is left is live, and frozen_heap's own collection frees none of it
     before = len(gc.get_objects())
     with frozen_heap():
-        # Everything tracked at entry (at least what was there just before) is frozen.
-        assert gc.get_freeze_count() >= 0.9 * before
+        # Everything tracked at entry is frozen (1 % slack for objects freed in between).
+        assert gc.get_freeze_count() >= 0.99 * before
         assert gc.isenabled()
     assert gc.get_freeze_count() == 0

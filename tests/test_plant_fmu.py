@@ -81,6 +81,19 @@ def test_tip_load_is_lateral_weight(fmu_path):
     assert rows[-1, 1] > 0.3  # a hard disturbance: it bends the arm a lot
 
 
+def test_axial_tip_load_hangs_along_the_undeformed_axis(fmu_path):
+    # 10 g hanging from the tip: F_tip_y = 0.0981 N (SPEC section 1); with a
+    # moment bending the arm, Jy(q) < 0 for q > 0 pulls it back toward the axis.
+    with FmuPlant(fmu_path, tip_load_g=10.0, tip_load_direction="axial") as plant:
+        assert plant.inputs["F_tip_x"] == 0.0
+        assert plant.inputs["F_tip_y"] == pytest.approx(0.0981, rel=1e-12)
+        rows = open_loop(plant, 1e-3, 1.0)
+    ref = spec_solution(1.0, 1e-3, f_tip=(0.0, 0.0981))(rows[:, 0])
+    np.testing.assert_allclose(rows[:, 1], ref[0], atol=1e-6)
+    with pytest.raises(PlantConfigError, match="tip_load_direction"):
+        FmuPlant(fmu_path, tip_load_g=1.0, tip_load_direction="up")
+
+
 def test_tau_ext_and_overrides_reach_the_fmu(fmu_path):
     overrides = {"A": "0.075", "beta": 0.49, "n": "2"}
     with FmuPlant(fmu_path, parameters=overrides, tau_ext=2e-4) as plant:

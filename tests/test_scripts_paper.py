@@ -46,8 +46,10 @@ def test_reproduce_paper_quick(tmp_path, capsys):
     # or 1.5): below 5e-3 rad over the last second; the 20 s test asserts 1e-5.
     for delta, row in summary["mismatch_delta"]["observer"].items():
         assert row["steady_state_error"] < 5e-3, delta
-    assert set(summary["tip_load"]["observer"]["step"]) == {"0", "10"}
-    for name in ("summary.md", "fig3_step.png", "fig4_sine.pdf", "fig5_mismatch.png", "tip_load_sine.png"):
+    for direction in ("lateral", "axial"):
+        assert set(summary["tip_load"][direction]["observer"]["step"]) == {"0", "10"}
+    for name in ("summary.md", "fig3_step.png", "fig4_sine.pdf", "fig5_mismatch.png", "tip_load_sine.png",
+                 "tip_load_sine_axial.png"):
         assert (tmp_path / name).is_file(), name
     assert "## Table 1" in out and "Unknowns" in (tmp_path / "summary.md").read_text()
 

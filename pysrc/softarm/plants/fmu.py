@@ -31,6 +31,9 @@ _FALSE = ("false", "0", "no", "off")
 _new_sample = tuple.__new__
 MAX_MESSAGES = 100
 
+TIP_LOAD_DIRECTIONS = ("lateral", "axial")
+"""How a tip weight pulls: over a pulley in the bending plane, or hanging from the tip."""
+
 
 class FmuError(ValueError):
     """The FMU file cannot be used (missing, not a zip, bad modelDescription)."""
@@ -80,8 +83,13 @@ class FmuPlant:
     tau_ext : float
         Constant external moment [N m].
     tip_load_g : float
-        A weight of this many grams pulling the tip laterally (in the bending
-        plane): ``F_tip_x = tip_load_g/1000 * g`` with the plant's ``g``.
+        A weight of this many grams on the tip, ``tip_load_g/1000 * g`` with
+        the plant's ``g``, pulling as ``tip_load_direction`` says.
+    tip_load_direction : {"lateral", "axial"}
+        ``"lateral"`` (default): a horizontal line over a pulley, in the
+        bending plane (``F_tip_x``); ``"axial"``: the weight hangs from the
+        tip, along the undeformed axis (``F_tip_y``). SPEC section 1: the
+        paper does not say which.
     tip_force : (float, float), optional
         Constant tip force ``(F_tip_x, F_tip_y)`` [N]; added to the tip load.
     instance_name : str
@@ -100,7 +108,7 @@ class FmuPlant:
     def __init__(self, fmu_path: Union[str, os.PathLike], step_size: float = 1e-3,
                  parameters: Optional[Mapping[str, object]] = None, tau_ext: float = 0.0,
                  tip_load_g: float = 0.0, tip_force: Optional[Tuple[float, float]] = None,
-                 instance_name: str = "plant"):
+                 instance_name: str = "plant", tip_load_direction: str = "lateral"):
         import fmpy
 
         self.fmu_path = Path(fmu_path)
@@ -132,6 +140,9 @@ class FmuPlant:
             problems.append(f"tau_ext must be finite, not {tau_ext!r}")
         if not (math.isfinite(tip_load_g) and tip_load_g >= 0):
             problems.append(f"tip_load_g must be a non-negative number of grams, not {tip_load_g!r}")
+        if tip_load_direction not in TIP_LOAD_DIRECTIONS:
+            problems.append(f"tip_load_direction must be one of {', '.join(TIP_LOAD_DIRECTIONS)}, "
+                            f"not {tip_load_direction!r}")
         self.overrides = self._convert_overrides(parameters or {}, problems)
         if problems:
             raise PlantConfigError(problems)
@@ -141,8 +152,12 @@ class FmuPlant:
         fx, fy = (0.0, 0.0) if tip_force is None else (float(tip_force[0]), float(tip_force[1]))
         g = float(self.parameters.get("g", 9.81))
         self.tip_load_g = float(tip_load_g)
+        self.tip_load_direction = tip_load_direction
+        weight = self.tip_load_g * 1e-3 * g
+        lateral = tip_load_direction == "lateral"
         self.inputs = {"u": 0.0, "tau_ext": float(tau_ext),
-                       "F_tip_x": fx + self.tip_load_g * 1e-3 * g, "F_tip_y": fy}
+                       "F_tip_x": fx + (weight if lateral else 0.0),
+                       "F_tip_y": fy + (0.0 if lateral else weight)}
         self.instance_name = instance_name
         self._vr_in = [self._variables[n].valueReference for n in INPUTS]
         self._vr_out = [self._variables[n].valueReference for n in OUTPUTS]
@@ -408,4 +423,4 @@ class FmuPlant:
         return {"fmu": str(self.fmu_path), "fmi_version": self.fmi_version,
                 "step_size": self.step_size, "overrides": dict(self.overrides),
                 "parameters": dict(self.parameters), "inputs": dict(self.inputs),
-                "tip_load_g": self.tip_load_g}
+                "tip_load_g": self.tip_load_g, "tip_load_direction": self.tip_load_direction}

@@ -51,7 +51,10 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE", default=[],
                         help="set a controller gain (observer: Kc, lam, Lobs; adaptive: F, lam_a, Gamma)")
     parser.add_argument("--tip-load-g", type=float, default=0.0, metavar="GRAMS",
-                        help="lateral tip weight [g], F_tip_x = m*g (default 0)")
+                        help="tip weight [g] (default 0), lateral unless --tip-load-direction axial")
+    parser.add_argument("--tip-load-direction", choices=("lateral", "axial"), default="lateral",
+                        help="lateral: F_tip_x = m*g (a line over a pulley, the default); "
+                             "axial: F_tip_y = m*g (the weight hangs from the tip)")
     parser.add_argument("--fmu", type=Path, default=None, metavar="PATH",
                         help="plant FMU (default: the committed FMI 2.0 plant)")
     parser.add_argument("--out", type=Path, default=None, metavar="DIR",
@@ -70,6 +73,7 @@ def summary(result, scenario: Scenario, files: dict) -> dict:
             "wall_time_s": result.wall_time_s, "stop_reason": result.stop_reason,
             "fault_time": result.fault_time, "message": result.message,
             "plant": scenario.plant, "tip_load_g": scenario.tip_load_g,
+            "tip_load_direction": scenario.tip_load_direction,
             "files": {k: str(v) for k, v in files.items()}}
 
 
@@ -84,7 +88,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             frequency=args.frequency, duration=args.duration, dt=args.dt, comm_step=args.comm_step,
             plant=parse_pairs(args.plant, "--plant pair"),
             gains={k: number_or_text(v) for k, v in parse_pairs(args.gain, "--gain pair").items()},
-            tip_load_g=args.tip_load_g, fmu=args.fmu)
+            tip_load_g=args.tip_load_g, tip_load_direction=args.tip_load_direction, fmu=args.fmu)
         out = args.out if args.out is not None else Path("results") / f"{args.controller}-{args.reference}"
         result, _, files = run_scenario(scenario, out_dir=out, plots=not args.no_plots)
     except (UsageError, ScenarioError, FmuError, FileNotFoundError) as exc:

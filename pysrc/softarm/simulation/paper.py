@@ -13,7 +13,7 @@ What is run (all against the plant FMU, paper gains, 1 kHz):
 - Figure 5 (mismatch): the plant's A, beta, gamma scaled by Delta in
   {0.5, 0.75, 1, 1.25, 1.5}, and the plant's n in {1, 2, 3, 4} with the
   observer keeping n = 3; steady-state error = max |e| over the last second.
-- Tip loads of 5, 10 and 20 g (lateral, SPEC section 1; the paper did
+- Tip loads of 5, 10 and 20 g (lateral and axial, SPEC section 1; the paper did
   these on the rig only), step and sine, both controllers.
 
 The result folder holds ``summary.md``, ``summary.json``, the figures (PNG
@@ -29,6 +29,7 @@ from typing import Dict, Optional, Sequence
 import numpy as np
 
 from softarm.cli_common import EXIT_OK, EXIT_RUN_FAILED, OneLineParser, fail
+from softarm.plants.fmu import TIP_LOAD_DIRECTIONS
 from softarm.simulation.compare import CONTROLLER_LABELS, PUBLISHED_TABLE_1
 from softarm.simulation.results import atomic_write, write_json
 from softarm.simulation.scenario import Scenario, ScenarioError, run_scenario
@@ -135,19 +136,24 @@ def reproduce(out_dir, duration: float = 20.0, quick: bool = False, fmu=None, pl
                         title="Observer-based controller (11), step, plant Bouc-Wen parameters mismatched")
 
     # Tip loads (the paper's rig experiment, section 5.4), in simulation.
+    # The paper does not say which way its pulley line pulls: both directions.
     loaded = {}
-    for reference in ("step", "sine"):
-        curves = {}
-        for name in CONTROLLERS:
-            for grams in loads:
-                log(f"tip load: {name} / {reference}, {grams:g} g")
-                result = run_scenario(Scenario(controller=name, reference=reference, tip_load_g=grams, **base))[0]
-                loaded.setdefault(name, {}).setdefault(reference, {})[f"{grams:g}"] = _row(result)
-                if name == "observer":
-                    curves[f"{grams:g} g"] = result.data
-        if plots:
-            plot_comparison(curves, out / f"tip_load_{reference}", what=("q", "error", "u"),
-                            title=f"Observer-based controller (11), {reference}, lateral tip weights")
+    for direction in TIP_LOAD_DIRECTIONS:
+        for reference in ("step", "sine"):
+            curves = {}
+            for name in CONTROLLERS:
+                for grams in loads:
+                    log(f"tip load: {name} / {reference}, {grams:g} g {direction}")
+                    result = run_scenario(Scenario(controller=name, reference=reference, tip_load_g=grams,
+                                                   tip_load_direction=direction, **base))[0]
+                    loaded.setdefault(direction, {}).setdefault(name, {}).setdefault(reference, {})[
+                        f"{grams:g}"] = _row(result)
+                    if name == "observer":
+                        curves[f"{grams:g} g"] = result.data
+            if plots:
+                suffix = "" if direction == "lateral" else f"_{direction}"
+                plot_comparison(curves, out / f"tip_load_{reference}{suffix}", what=("q", "error", "u"),
+                                title=f"Observer-based controller (11), {reference}, {direction} tip weights")
     summary["tip_load"] = loaded
     summary["wall_time_s"] = time.perf_counter() - started
     write_json(out / "summary.json", summary)
@@ -191,14 +197,17 @@ def summary_markdown(summary: dict) -> str:
             for case, row in cases.items():
                 lines.append(f"| {label.format(case)} | {name} | {_fmt(row['rmse'])} | "
                              f"{_fmt(row['steady_state_error'], 3)} | {_fmt(row['settling_time'], 3)} s |")
-    lines += ["", "## Tip loads in simulation (lateral weight, paper section 5.4 did these on the rig)", "",
-              "| reference | controller | load | RMSE | max abs error | steady-state error |",
-              "|---|---|---|---|---|---|"]
-    for name, refs in summary["tip_load"].items():
-        for reference, cases in refs.items():
-            for grams, row in cases.items():
-                lines.append(f"| {reference} | {name} | {grams} g | {_fmt(row['rmse'])} | "
-                             f"{_fmt(row['max_abs_error'])} | {_fmt(row['steady_state_error'], 3)} |")
+    lines += ["", "## Tip loads in simulation (paper section 5.4 did these on the rig)", "",
+              "Lateral: a line over a pulley, in the bending plane (F_tip_x = m g); axial: the weight "
+              "hangs from the tip (F_tip_y = m g). The paper does not say which.", "",
+              "| direction | reference | controller | load | RMSE | max abs error | steady-state error |",
+              "|---|---|---|---|---|---|---|"]
+    for direction, by_name in summary["tip_load"].items():
+        for name, refs in by_name.items():
+            for reference, cases in refs.items():
+                for grams, row in cases.items():
+                    lines.append(f"| {direction} | {reference} | {name} | {grams} g | {_fmt(row['rmse'])} | "
+                                 f"{_fmt(row['max_abs_error'])} | {_fmt(row['steady_state_error'], 3)} |")
     failed = [f"{k}" for k, v in _all_rows(summary) if v["stop_reason"] != "completed"]
     lines += ["", f"Runs that did not complete: {', '.join(failed) if failed else 'none'}.",
               f"Wall time: {summary['wall_time_s']:.1f} s.", ""]

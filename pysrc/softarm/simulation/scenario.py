@@ -57,7 +57,10 @@ class Scenario:
     plant : dict
         Plant FMU parameter overrides (the controller keeps nominal values).
     tip_load_g : float
-        Lateral tip weight [g] (SPEC section 1, ``F_tip_x = m g``).
+        Tip weight [g] (SPEC section 1).
+    tip_load_direction : {"lateral", "axial"}
+        Lateral (``F_tip_x = m g``, the default) or hanging from the tip
+        (``F_tip_y = m g``).
     fmu : path or None
         Plant FMU; the committed FMI 2.0 plant when None.
     gains : dict
@@ -75,6 +78,7 @@ class Scenario:
     comm_step: Optional[float] = None
     plant: Dict[str, object] = field(default_factory=dict)
     tip_load_g: float = 0.0
+    tip_load_direction: str = "lateral"
     fmu: Optional[Union[str, os.PathLike]] = None
     gains: Dict[str, object] = field(default_factory=dict)
 
@@ -147,7 +151,8 @@ def build(scenario: Scenario, plant_factory=None) -> Tuple[object, object, objec
     else:
         try:
             plant = FmuPlant(scenario.fmu_path(), step_size=comm_step if comm_step > 0 else 1e-3,
-                             parameters=scenario.plant, tip_load_g=max(scenario.tip_load_g, 0.0))
+                             parameters=scenario.plant, tip_load_g=max(scenario.tip_load_g, 0.0),
+                             tip_load_direction=scenario.tip_load_direction)
             nominal = PlantParameters.from_fmu(plant.fmu_path)
         except PlantConfigError as exc:
             problems.extend(exc.problems)
@@ -245,6 +250,6 @@ def title_of(scenario: Scenario, result: RunResult) -> str:
     if scenario.plant:
         parts.append(", ".join(f"{k}={v}" for k, v in scenario.plant.items()))
     if scenario.tip_load_g:
-        parts.append(f"tip load {scenario.tip_load_g:g} g")
+        parts.append(f"{scenario.tip_load_direction} tip load {scenario.tip_load_g:g} g")
     parts.append(f"RMSE {result.metrics.rmse:.3g} rad")
     return "; ".join(parts)

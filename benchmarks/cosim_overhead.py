@@ -79,6 +79,30 @@ def fast_path_us(fmu_path: Path, steps: int) -> float:
     return elapsed / steps * 1e6
 
 
+def controller_step_us(fmu_path: Path, steps: int) -> dict:
+    """Per-call cost of each controller's ``step`` alone, on a recorded-like sine measurement."""
+    import math
+
+    from softarm.control import AdaptiveController, Measurement, ObserverBasedController
+    from softarm.model import PlantParameters
+    from softarm.references import SineReference
+
+    params = PlantParameters.from_fmu(fmu_path)
+    reference = SineReference()
+    samples = [(k * 1e-3, Measurement(0.5 * math.sin(k * 1e-3), 0.5 * math.cos(k * 1e-3)))
+               for k in range(steps)]
+    refs = [reference.sample(t) for t, _ in samples]
+    figures = {}
+    for name, controller in (("observer", ObserverBasedController(params, dt=1e-3)),
+                             ("adaptive", AdaptiveController(params, dt=1e-3))):
+        step = controller.step
+        start = time.perf_counter()
+        for (t, y), r in zip(samples, refs):
+            step(t, y, r)
+        figures[name] = (time.perf_counter() - start) / steps * 1e6
+    return figures
+
+
 def closed_loop(fmu_path: Path, duration: float, profile: bool = False):
     """Per-step cost of run_loop (observer-based controller, sine, 1 kHz); optional profile text."""
     from softarm.control import ObserverBasedController
@@ -121,6 +145,7 @@ def main(argv=None) -> int:
     steps = int(round(args.duration / 1e-3))
     bare = min(bare_round_trip_us(fmu_path, steps) for _ in range(args.repeat))
     fast = min(fast_path_us(fmu_path, steps) for _ in range(args.repeat))
+    controllers = [controller_step_us(fmu_path, steps) for _ in range(args.repeat)]
     loops = [closed_loop(fmu_path, args.duration) for _ in range(args.repeat)]
     loop_us, result, _ = min(loops, key=lambda item: item[0])
     figures = {
@@ -128,6 +153,8 @@ def main(argv=None) -> int:
         "fmu_round_trip_us": round(bare, 3), "fmu_fast_path_us": round(fast, 3),
         "closed_loop_step_us": round(loop_us, 3), "ratio": round(loop_us / bare, 3),
         "ratio_to_fast_path": round(loop_us / fast, 3),
+        "observer_controller_step_us": round(min(c["observer"] for c in controllers), 3),
+        "adaptive_controller_step_us": round(min(c["adaptive"] for c in controllers), 3),
         "closed_loop_rmse": result.metrics.rmse, "goal_ratio": 2.0,
     }
     if args.json:

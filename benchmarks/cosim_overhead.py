@@ -10,7 +10,9 @@ Prints (``--json``: one JSON object):
   ``advance`` (prebuilt ctypes arrays, NaN check, PlantSample);
 - ``closed_loop_step_us``: ``run_loop`` with the observer-based controller at
   1 kHz on the sine of eq. (37), recording included, per step;
-- ``ratio`` = closed_loop_step_us / fmu_round_trip_us (goal <= 2).
+- ``ratio`` = closed_loop_step_us / fmu_round_trip_us (goal <= 2);
+- ``observer_controller_step_us``, ``adaptive_controller_step_us``: one
+  ``step`` call of each controller alone.
 
 Each figure is the best of ``--repeat`` runs of ``--duration`` simulated
 seconds (best-of filters out the other processes on a shared machine).

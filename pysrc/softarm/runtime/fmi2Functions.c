@@ -14,14 +14,6 @@
 #include "instance.h"
 #include "snapshot.h"
 
-#define ALL_MODES MODE_ANY_BUT_FATAL
-#define MODES_SET (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | \
-                   MODE_STEP)
-#define MODES_ME_GET (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED | \
-                      MODE_ERROR)
-#define MODES_DERIVATIVES (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_STEP | \
-                           MODE_TERMINATED)
-
 /* Every function starts with the instance and the modes it may be called in. */
 #define BEGIN(function, modes)                            \
     Instance *inst = (Instance *)c;                       \
@@ -29,24 +21,9 @@
     if (!rt_allowed(inst, function, modes)) return fmi2Error
 
 #define ME_ONLY(function) \
-    if (!interface_is(inst, function, RT_MODEL_EXCHANGE)) return fmi2Error
+    if (!rt_interface_is(inst, function, RT_MODEL_EXCHANGE)) return fmi2Error
 #define CS_ONLY(function) \
-    if (!interface_is(inst, function, RT_CO_SIMULATION)) return fmi2Error
-
-static int interface_is(Instance *inst, const char *function, RtInterface wanted) {
-    if (inst->interface == wanted) return 1;
-    rt_error(inst, "%s is a %s function; this instance is %s", function,
-             wanted == RT_MODEL_EXCHANGE ? "Model Exchange" : "Co-Simulation",
-             inst->interface == RT_MODEL_EXCHANGE ? "Model Exchange" : "Co-Simulation");
-    return 0;
-}
-
-static int arrays_given(Instance *inst, const char *function, size_t n, const void *a,
-                        const void *b) {
-    if (n == 0 || (a && b)) return 1;
-    rt_error(inst, "%s: NULL array for %lu values", function, (unsigned long)n);
-    return 0;
-}
+    if (!rt_interface_is(inst, function, RT_CO_SIMULATION)) return fmi2Error
 
 /* The FMI 2 logger takes a printf format: escape '%' in the message. */
 static void log_fmi2(const void *env, const char *instance_name, RtStatus status,
@@ -139,7 +116,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                        fmi2Real value[]) {
     size_t i;
     BEGIN("fmi2GetReal", MODE_GET);
-    if (!arrays_given(inst, "fmi2GetReal", nvr, vr, value)) return fmi2Error;
+    if (!rt_arrays_given(inst, "fmi2GetReal", nvr, vr, value)) return fmi2Error;
     for (i = 0; i < nvr; i++)
         if (rt_get(inst, vr[i], MODEL_REAL, &value[i])) return fmi2Error;
     return fmi2OK;
@@ -150,7 +127,7 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     size_t i;
     double v;
     BEGIN("fmi2GetInteger", MODE_GET);
-    if (!arrays_given(inst, "fmi2GetInteger", nvr, vr, value)) return fmi2Error;
+    if (!rt_arrays_given(inst, "fmi2GetInteger", nvr, vr, value)) return fmi2Error;
     for (i = 0; i < nvr; i++) {
         if (rt_get(inst, vr[i], MODEL_INTEGER, &v)) return fmi2Error;
         value[i] = (fmi2Integer)v;
@@ -163,7 +140,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     size_t i;
     double v;
     BEGIN("fmi2GetBoolean", MODE_GET);
-    if (!arrays_given(inst, "fmi2GetBoolean", nvr, vr, value)) return fmi2Error;
+    if (!rt_arrays_given(inst, "fmi2GetBoolean", nvr, vr, value)) return fmi2Error;
     for (i = 0; i < nvr; i++) {
         if (rt_get(inst, vr[i], MODEL_BOOLEAN, &v)) return fmi2Error;
         value[i] = v != 0.0 ? fmi2True : fmi2False;
@@ -185,7 +162,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                        const fmi2Real value[]) {
     size_t i;
     BEGIN("fmi2SetReal", MODES_SET);
-    if (!arrays_given(inst, "fmi2SetReal", nvr, vr, value)) return fmi2Error;
+    if (!rt_arrays_given(inst, "fmi2SetReal", nvr, vr, value)) return fmi2Error;
     for (i = 0; i < nvr; i++)
         if (rt_set(inst, vr[i], MODEL_REAL, value[i])) return fmi2Error;
     return fmi2OK;
@@ -195,7 +172,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
                           const fmi2Integer value[]) {
     size_t i;
     BEGIN("fmi2SetInteger", MODES_SET);
-    if (!arrays_given(inst, "fmi2SetInteger", nvr, vr, value)) return fmi2Error;
+    if (!rt_arrays_given(inst, "fmi2SetInteger", nvr, vr, value)) return fmi2Error;
     for (i = 0; i < nvr; i++)
         if (rt_set(inst, vr[i], MODEL_INTEGER, (double)value[i])) return fmi2Error;
     return fmi2OK;
@@ -205,7 +182,7 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
                           const fmi2Boolean value[]) {
     size_t i;
     BEGIN("fmi2SetBoolean", MODES_SET);
-    if (!arrays_given(inst, "fmi2SetBoolean", nvr, vr, value)) return fmi2Error;
+    if (!rt_arrays_given(inst, "fmi2SetBoolean", nvr, vr, value)) return fmi2Error;
     for (i = 0; i < nvr; i++)
         if (rt_set(inst, vr[i], MODEL_BOOLEAN, value[i] ? 1.0 : 0.0)) return fmi2Error;
     return fmi2OK;
@@ -267,8 +244,8 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         size_t nKnown, const fmi2Real dvKnown[],
                                         fmi2Real dvUnknown[]) {
     BEGIN("fmi2GetDirectionalDerivative", MODES_DERIVATIVES);
-    if (!arrays_given(inst, "fmi2GetDirectionalDerivative", nUnknown, vUnknown_ref, dvUnknown) ||
-        !arrays_given(inst, "fmi2GetDirectionalDerivative", nKnown, vKnown_ref, dvKnown))
+    if (!rt_arrays_given(inst, "fmi2GetDirectionalDerivative", nUnknown, vUnknown_ref, dvUnknown) ||
+        !rt_arrays_given(inst, "fmi2GetDirectionalDerivative", nKnown, vKnown_ref, dvKnown))
         return fmi2Error;
     return (fmi2Status)rt_partial_derivatives(inst, "fmi2GetDirectionalDerivative", vUnknown_ref,
                                               nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown, 0);
@@ -326,14 +303,14 @@ fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
     BEGIN("fmi2SetContinuousStates", MODE_CONTINUOUS_TIME);
     ME_ONLY("fmi2SetContinuousStates");
-    if (!arrays_given(inst, "fmi2SetContinuousStates", nx, x, x)) return fmi2Error;
+    if (!rt_arrays_given(inst, "fmi2SetContinuousStates", nx, x, x)) return fmi2Error;
     return (fmi2Status)rt_set_states(inst, x, nx);
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
     BEGIN("fmi2GetDerivatives", MODES_ME_GET);
     ME_ONLY("fmi2GetDerivatives");
-    if (!arrays_given(inst, "fmi2GetDerivatives", nx, derivatives, derivatives)) return fmi2Error;
+    if (!rt_arrays_given(inst, "fmi2GetDerivatives", nx, derivatives, derivatives)) return fmi2Error;
     return (fmi2Status)rt_get_derivatives(inst, derivatives, nx);
 }
 
@@ -347,7 +324,7 @@ fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], s
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
     BEGIN("fmi2GetContinuousStates", MODES_ME_GET);
     ME_ONLY("fmi2GetContinuousStates");
-    if (!arrays_given(inst, "fmi2GetContinuousStates", nx, x, x)) return fmi2Error;
+    if (!rt_arrays_given(inst, "fmi2GetContinuousStates", nx, x, x)) return fmi2Error;
     return (fmi2Status)rt_get_states(inst, x, nx);
 }
 
@@ -355,7 +332,7 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
     size_t i;
     BEGIN("fmi2GetNominalsOfContinuousStates", MODES_ME_GET | MODE_INSTANTIATED);
     ME_ONLY("fmi2GetNominalsOfContinuousStates");
-    if (!arrays_given(inst, "fmi2GetNominalsOfContinuousStates", nx, x_nominal, x_nominal) ||
+    if (!rt_arrays_given(inst, "fmi2GetNominalsOfContinuousStates", nx, x_nominal, x_nominal) ||
         rt_check_count(inst, "fmi2GetNominalsOfContinuousStates", "states", nx,
                        (size_t)inst->model->nx))
         return fmi2Error;

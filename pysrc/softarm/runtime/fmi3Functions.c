@@ -14,23 +14,15 @@
 #include "instance.h"
 #include "snapshot.h"
 
-#define ALL_MODES MODE_ANY_BUT_FATAL
-#define MODES_SET (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | \
-                   MODE_STEP)
-#define MODES_ME_GET (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED | \
-                      MODE_ERROR)
-#define MODES_DERIVATIVES (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_STEP | \
-                           MODE_TERMINATED)
-
 #define BEGIN(function, modes)                            \
     Instance *inst = (Instance *)instance;                \
     if (!inst) return fmi3Error;                          \
     if (!rt_allowed(inst, function, modes)) return fmi3Error
 
 #define ME_ONLY(function) \
-    if (!interface_is(inst, function, RT_MODEL_EXCHANGE)) return fmi3Error
+    if (!rt_interface_is(inst, function, RT_MODEL_EXCHANGE)) return fmi3Error
 #define CS_ONLY(function) \
-    if (!interface_is(inst, function, RT_CO_SIMULATION)) return fmi3Error
+    if (!rt_interface_is(inst, function, RT_CO_SIMULATION)) return fmi3Error
 
 typedef struct {
     fmi3InstanceEnvironment environment;
@@ -44,20 +36,6 @@ static void log_fmi3(const void *env, const char *instance_name, RtStatus status
     logger->log_message(logger->environment, (fmi3Status)status, category, message);
 }
 
-static int interface_is(Instance *inst, const char *function, RtInterface wanted) {
-    if (inst->interface == wanted) return 1;
-    rt_error(inst, "%s is a %s function; this instance is %s", function,
-             wanted == RT_MODEL_EXCHANGE ? "Model Exchange" : "Co-Simulation",
-             inst->interface == RT_MODEL_EXCHANGE ? "Model Exchange" : "Co-Simulation");
-    return 0;
-}
-
-static int arrays_given(Instance *inst, const char *function, size_t n, const void *a,
-                        const void *b) {
-    if (n == 0 || (a && b)) return 1;
-    rt_error(inst, "%s: NULL array for %lu values", function, (unsigned long)n);
-    return 0;
-}
 
 /* All variables are scalars: nValues must equal nValueReferences. */
 static int scalar_counts(Instance *inst, const char *function, size_t n_refs, size_t n_values) {
@@ -189,7 +167,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     size_t i;
     BEGIN("fmi3GetFloat64", MODE_GET);
     if (!scalar_counts(inst, "fmi3GetFloat64", nValueReferences, nValues) ||
-        !arrays_given(inst, "fmi3GetFloat64", nValueReferences, valueReferences, values))
+        !rt_arrays_given(inst, "fmi3GetFloat64", nValueReferences, valueReferences, values))
         return fmi3Error;
     for (i = 0; i < nValueReferences; i++)
         if (rt_get(inst, valueReferences[i], MODEL_REAL, &values[i])) return fmi3Error;
@@ -202,7 +180,7 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
     double v;
     BEGIN("fmi3GetInt32", MODE_GET);
     if (!scalar_counts(inst, "fmi3GetInt32", nValueReferences, nValues) ||
-        !arrays_given(inst, "fmi3GetInt32", nValueReferences, valueReferences, values))
+        !rt_arrays_given(inst, "fmi3GetInt32", nValueReferences, valueReferences, values))
         return fmi3Error;
     for (i = 0; i < nValueReferences; i++) {
         if (rt_get(inst, valueReferences[i], MODEL_INTEGER, &v)) return fmi3Error;
@@ -217,7 +195,7 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
     double v;
     BEGIN("fmi3GetBoolean", MODE_GET);
     if (!scalar_counts(inst, "fmi3GetBoolean", nValueReferences, nValues) ||
-        !arrays_given(inst, "fmi3GetBoolean", nValueReferences, valueReferences, values))
+        !rt_arrays_given(inst, "fmi3GetBoolean", nValueReferences, valueReferences, values))
         return fmi3Error;
     for (i = 0; i < nValueReferences; i++) {
         if (rt_get(inst, valueReferences[i], MODEL_BOOLEAN, &v)) return fmi3Error;
@@ -231,7 +209,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     size_t i;
     BEGIN("fmi3SetFloat64", MODES_SET);
     if (!scalar_counts(inst, "fmi3SetFloat64", nValueReferences, nValues) ||
-        !arrays_given(inst, "fmi3SetFloat64", nValueReferences, valueReferences, values))
+        !rt_arrays_given(inst, "fmi3SetFloat64", nValueReferences, valueReferences, values))
         return fmi3Error;
     for (i = 0; i < nValueReferences; i++)
         if (rt_set(inst, valueReferences[i], MODEL_REAL, values[i])) return fmi3Error;
@@ -243,7 +221,7 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
     size_t i;
     BEGIN("fmi3SetInt32", MODES_SET);
     if (!scalar_counts(inst, "fmi3SetInt32", nValueReferences, nValues) ||
-        !arrays_given(inst, "fmi3SetInt32", nValueReferences, valueReferences, values))
+        !rt_arrays_given(inst, "fmi3SetInt32", nValueReferences, valueReferences, values))
         return fmi3Error;
     for (i = 0; i < nValueReferences; i++)
         if (rt_set(inst, valueReferences[i], MODEL_INTEGER, (double)values[i])) return fmi3Error;
@@ -255,7 +233,7 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
     size_t i;
     BEGIN("fmi3SetBoolean", MODES_SET);
     if (!scalar_counts(inst, "fmi3SetBoolean", nValueReferences, nValues) ||
-        !arrays_given(inst, "fmi3SetBoolean", nValueReferences, valueReferences, values))
+        !rt_arrays_given(inst, "fmi3SetBoolean", nValueReferences, valueReferences, values))
         return fmi3Error;
     for (i = 0; i < nValueReferences; i++)
         if (rt_set(inst, valueReferences[i], MODEL_BOOLEAN, values[i] ? 1.0 : 0.0))
@@ -425,10 +403,10 @@ static fmi3Status partial_derivatives(Instance *inst, const char *function,
                                           "%lu expected (all variables are scalars)",
                                     function, (unsigned long)nSeed, (unsigned long)nSensitivity,
                                     (unsigned long)seeds, (unsigned long)sensitivities);
-    if (!arrays_given(inst, function, nUnknowns, unknowns, unknowns) ||
-        !arrays_given(inst, function, nKnowns, knowns, knowns) ||
-        !arrays_given(inst, function, nSeed, seed, seed) ||
-        !arrays_given(inst, function, nSensitivity, sensitivity, sensitivity))
+    if (!rt_arrays_given(inst, function, nUnknowns, unknowns, unknowns) ||
+        !rt_arrays_given(inst, function, nKnowns, knowns, knowns) ||
+        !rt_arrays_given(inst, function, nSeed, seed, seed) ||
+        !rt_arrays_given(inst, function, nSensitivity, sensitivity, sensitivity))
         return fmi3Error;
     return (fmi3Status)rt_partial_derivatives(inst, function, unknowns, nUnknowns, knowns,
                                               nKnowns, seed, sensitivity, adjoint);
@@ -611,7 +589,7 @@ fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 cont
                                    size_t nContinuousStates) {
     BEGIN("fmi3SetContinuousStates", MODE_CONTINUOUS_TIME);
     ME_ONLY("fmi3SetContinuousStates");
-    if (!arrays_given(inst, "fmi3SetContinuousStates", nContinuousStates, continuousStates,
+    if (!rt_arrays_given(inst, "fmi3SetContinuousStates", nContinuousStates, continuousStates,
                       continuousStates))
         return fmi3Error;
     return (fmi3Status)rt_set_states(inst, continuousStates, nContinuousStates);
@@ -621,7 +599,7 @@ fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 
                                              size_t nContinuousStates) {
     BEGIN("fmi3GetContinuousStateDerivatives", MODES_ME_GET);
     ME_ONLY("fmi3GetContinuousStateDerivatives");
-    if (!arrays_given(inst, "fmi3GetContinuousStateDerivatives", nContinuousStates, derivatives,
+    if (!rt_arrays_given(inst, "fmi3GetContinuousStateDerivatives", nContinuousStates, derivatives,
                       derivatives))
         return fmi3Error;
     return (fmi3Status)rt_get_derivatives(inst, derivatives, nContinuousStates);
@@ -640,7 +618,7 @@ fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuous
                                    size_t nContinuousStates) {
     BEGIN("fmi3GetContinuousStates", MODES_ME_GET);
     ME_ONLY("fmi3GetContinuousStates");
-    if (!arrays_given(inst, "fmi3GetContinuousStates", nContinuousStates, continuousStates,
+    if (!rt_arrays_given(inst, "fmi3GetContinuousStates", nContinuousStates, continuousStates,
                       continuousStates))
         return fmi3Error;
     return (fmi3Status)rt_get_states(inst, continuousStates, nContinuousStates);
@@ -651,7 +629,7 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
     size_t i;
     BEGIN("fmi3GetNominalsOfContinuousStates", MODES_ME_GET | MODE_INSTANTIATED);
     ME_ONLY("fmi3GetNominalsOfContinuousStates");
-    if (!arrays_given(inst, "fmi3GetNominalsOfContinuousStates", nContinuousStates, nominals,
+    if (!rt_arrays_given(inst, "fmi3GetNominalsOfContinuousStates", nContinuousStates, nominals,
                       nominals) ||
         rt_check_count(inst, "fmi3GetNominalsOfContinuousStates", "states", nContinuousStates,
                        (size_t)inst->model->nx))

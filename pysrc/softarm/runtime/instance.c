@@ -69,6 +69,20 @@ int rt_allowed(Instance *inst, const char *function, int modes) {
     return 0;
 }
 
+int rt_interface_is(Instance *inst, const char *function, RtInterface wanted) {
+    if (inst->interface == wanted) return 1;
+    rt_error(inst, "%s is a %s function; this instance is %s", function,
+             wanted == RT_MODEL_EXCHANGE ? "Model Exchange" : "Co-Simulation",
+             inst->interface == RT_MODEL_EXCHANGE ? "Model Exchange" : "Co-Simulation");
+    return 0;
+}
+
+int rt_arrays_given(Instance *inst, const char *function, size_t n, const void *a, const void *b) {
+    if (n == 0 || (a && b)) return 1;
+    rt_error(inst, "%s: NULL array for %lu values", function, (unsigned long)n);
+    return 0;
+}
+
 RtStatus rt_unsupported(Instance *inst, const char *function, const char *why) {
     return rt_error(inst, "%s is not supported by this FMU: %s", function, why);
 }

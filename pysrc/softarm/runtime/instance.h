@@ -41,6 +41,14 @@ typedef enum {
 /* Where values of variables may be read (both FMI versions). */
 #define MODE_GET (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_STEP | \
                   MODE_TERMINATED | MODE_ERROR)
+/* Where the FMI functions of both versions may be called. */
+#define ALL_MODES MODE_ANY_BUT_FATAL
+#define MODES_SET (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | \
+                   MODE_STEP)
+#define MODES_ME_GET (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED | \
+                      MODE_ERROR)
+#define MODES_DERIVATIVES (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_STEP | \
+                           MODE_TERMINATED)
 
 /* Log categories; the names are the FMI standard ones and are what
  * modelDescription.xml lists under LogCategories. */
@@ -129,6 +137,10 @@ RtStatus rt_error(Instance *inst, const char *format, ...)
     ;
 /* Returns 1 if the instance is in one of `modes`; else logs and errors. */
 int rt_allowed(Instance *inst, const char *function, int modes);
+/* Returns 1 if the instance was instantiated for `wanted`; else logs and errors. */
+int rt_interface_is(Instance *inst, const char *function, RtInterface wanted);
+/* Returns 1 if n == 0 or both arrays are given; else logs and errors. */
+int rt_arrays_given(Instance *inst, const char *function, size_t n, const void *a, const void *b);
 const char *rt_mode_name(int mode);
 RtStatus rt_set_debug_logging(Instance *inst, int logging_on, size_t n,
                               const char *const categories[]);

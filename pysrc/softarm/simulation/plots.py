@@ -75,23 +75,36 @@ def plot_run(data: np.ndarray, out_dir, parameters: Optional[Mapping] = None,
     ax = axes[0, 1]
     ax.plot(t, data["error"], lw=1)
     ax.set(ylabel="$q_r - q$ [rad]", title="tracking error")
+    # On the rig z is not measured (NaN): the panels fall back to the
+    # observer's estimate, or to the applied moment when there is none.
+    has_z, has_zhat = np.any(np.isfinite(data["z"])), np.any(np.isfinite(data["zhat"]))
     ax = axes[1, 0]
-    ax.plot(t, data["z"], lw=1.2, label="true $z$")
-    if np.any(np.isfinite(data["zhat"])):
+    if has_z:
+        ax.plot(t, data["z"], lw=1.2, label="true $z$")
+    if has_zhat:
         ax.plot(t, data["zhat"], "--", lw=1, label=r"estimate $\hat z$")
+    if not (has_z or has_zhat):
+        ax.text(0.5, 0.5, "z not measured and not estimated", ha="center", va="center",
+                transform=ax.transAxes)
     ax.set(ylabel="$z$ [rad]", title="Bouc-Wen state and its estimate")
-    ax.legend(loc="best", fontsize=8)
+    if has_z or has_zhat:
+        ax.legend(loc="best", fontsize=8)
     ax = axes[1, 1]
     ax.plot(t, data["u"], lw=1)
     ax.set(ylabel="$u$ [N m]", title="control moment")
     ax = axes[2, 0]
-    if parameters is not None and np.any(np.isfinite(data["z"])):
-        ax.plot(data["q"], elastic_moment(data["q"], data["z"], parameters), lw=1)
-        ax.set(xlabel="$q$ [rad]", ylabel=r"$\alpha K q + (1-\alpha) K z$ [N m]")
+    z_col, which = ("z", "") if has_z else ("zhat", r"\hat ")
+    if parameters is not None and (has_z or has_zhat):
+        ax.plot(data["q"], elastic_moment(data["q"], data[z_col], parameters), lw=1)
+        ax.set(xlabel="$q$ [rad]", ylabel=rf"$\alpha K q + (1-\alpha) K {which}z$ [N m]")
+    elif has_z or has_zhat:
+        ax.plot(data["q"], data[z_col], lw=1)
+        ax.set(xlabel="$q$ [rad]", ylabel=f"${which}z$ [rad]")
     else:
-        ax.plot(data["q"], data["z"], lw=1)
-        ax.set(xlabel="$q$ [rad]", ylabel="$z$ [rad]")
-    ax.set_title("hysteresis loop")
+        ax.plot(data["q"], data["u"], lw=1)
+        ax.set(xlabel="$q$ [rad]", ylabel="applied moment $u$ [N m]")
+    ax.set_title("hysteresis loop" if has_z else "hysteresis loop (estimated)" if has_zhat
+                 else "moment against angle")
     ax = axes[2, 1]
     ax.semilogy(t, np.maximum(np.abs(data["error"]), 1e-12), lw=1, label="$|q_r - q|$")
     if np.any(np.isfinite(data["zhat"])) and np.any(np.isfinite(data["z"])):

@@ -75,3 +75,24 @@ def test_json_has_no_nan(tmp_path):
     files = write_results(tmp_path, result, meta, plots=False)
     text = files["json"].read_text()
     assert "NaN" not in text and json.loads(text)["steps"] == 0
+
+
+@pytest.mark.parametrize("with_zhat", [True, False])
+def test_plots_of_a_run_without_measured_z(tmp_path, pd_run, with_zhat, monkeypatch):
+    # The rig cannot measure z (NaN column); with an observer the panels use
+    # zhat, without one (adaptive controller) the moment against the angle.
+    from softarm.simulation import plots
+
+    data = pd_run.data.copy()
+    data["z"] = np.nan
+    data["zhat"] = 0.01 * data["q"] if with_zhat else np.nan
+    drawn = []
+    real_save = plots.save_figure
+    monkeypatch.setattr(plots, "save_figure", lambda fig, stem: drawn.append(fig) or real_save(fig, stem))
+    files = plots.plot_run(data, tmp_path, PARAMS)
+    assert files["png"].is_file()
+    loop_panel = drawn[0].axes[4]
+    assert loop_panel.get_title() == ("hysteresis loop (estimated)" if with_zhat else "moment against angle")
+    (line,) = loop_panel.get_lines()
+    expected = elastic_moment(data["q"], data["zhat"], PARAMS) if with_zhat else data["u"]
+    np.testing.assert_array_equal(line.get_ydata(), expected)

@@ -6,22 +6,19 @@ asserts that the file exists.
 
 import atexit
 import functools
-import itertools
 import math
 import shutil
 import tempfile
 from pathlib import Path
-from ctypes import byref
 
 import numpy as np
-from fmpy import calloc, extract, free, read_model_description
+from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                       fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE)
+from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
-from fmpy.logging import addLoggerProxy
 
 from softarm.paths import plant_fmu
+from softarm.plants import fmi2_logging
 
 __all__ = ["FMICallException", "CoSim", "require_fmu", "unzipped", "model_description",
            "simulate", "binary", "OUTPUTS"]
@@ -72,25 +69,6 @@ def model_description(version):
     return read_model_description(str(require_fmu(version)))
 
 
-# FMPy's logger proxy (fmpy.logging.addLoggerProxy) keeps the Python logger it
-# wraps in ONE native global, which every FMI 2 instance that uses the proxy
-# (FMPy's default callbacks included) calls. A per-instance logger would leave
-# that global dangling once the instance is collected; so there is a single
-# module-level logger, alive for the whole session, dispatching on the
-# componentEnvironment key to each instance's message list.
-_SINKS = {}
-_KEYS = itertools.count(1)
-
-
-def _fmi2_log(env, instance, status, category, message):
-    sink = _SINKS.get(env)
-    if sink is not None:
-        sink.append((STATUS[status], message.decode("utf-8", "replace")))
-
-
-_FMI2_LOGGER = fmi2CallbackLoggerTYPE(_fmi2_log)
-
-
 class CoSim:
     """One Co-Simulation instance of a plant FMU, addressed by variable names.
 
@@ -121,20 +99,17 @@ class CoSim:
                       modelIdentifier=self.md.coSimulation.modelIdentifier)
         if version == 2:
             self.fmu = FMU2Slave(guid=self.md.guid, **common)
-            self._key = next(_KEYS)
-            _SINKS[self._key] = self.messages
-            self._callbacks = fmi2CallbackFunctions()
-            self._callbacks.logger = _FMI2_LOGGER
-            self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            self._callbacks.componentEnvironment = self._key
-            # FMPy's native proxy formats the variadic message before Python sees it.
-            addLoggerProxy(byref(self._callbacks))
+            # One process-wide logger behind FMPy's global proxy, routed to this
+            # instance's messages (see softarm.plants.fmi2_logging for why).
+            self._callbacks, self._log_key = fmi2_logging.callbacks_for(self._log2)
             self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         else:
             self.fmu = FMU3Slave(guid=self.md.guid, **common)
             self.fmu.instantiate(loggingOn=logging_on, logMessage=self._log3)
         self.time = 0.0
+
+    def _log2(self, status, message):
+        self.messages.append((STATUS[status], message.decode("utf-8", "replace")))
 
     def _log3(self, env, status, category, message):
         self.messages.append((STATUS[status], message.decode("utf-8", "replace")))
@@ -188,6 +163,7 @@ class CoSim:
         if self.fmu is not None:
             self.fmu.freeInstance()
             self.fmu = None
+            fmi2_logging.release(getattr(self, "_log_key", None))
 
 
 def simulate(version, t_end, dt, inputs=None, params=None, unzipdir=None):

@@ -25,7 +25,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "pysrc"))
 
-from softarm.rig.emulator_faults import read_event_log  # noqa: E402
+from softarm.emulator.faults import read_event_log  # noqa: E402
 
 FAULTS = {
     "drop tracker frames": ["--drop-tracker-frames-after=1"],

@@ -28,7 +28,7 @@ GOAL_100HZ = {"period_error_p99_ms": 0.5, "missed_deadlines": 0, "compute_fracti
 
 def run_rate(rate: float, duration: float, out_dir: Path, tracker_backend: str = "auto") -> dict:
     from softarm.rig.config import load_config
-    from softarm.rig.hil import EMULATOR_PORT_PLACEHOLDER, build_controller, build_reference, run_experiment
+    from softarm.experiments.hil import EMULATOR_PORT_PLACEHOLDER, build_controller, build_reference, run_experiment
 
     overrides = {"ports.pressure_port": EMULATOR_PORT_PLACEHOLDER,
                  "ports.tracker_port": EMULATOR_PORT_PLACEHOLDER,

@@ -60,8 +60,8 @@ def main(argv=None) -> int:
 
     server = tracker = None
     if args.with_tracker != "none":
-        from softarm.rig.ndi_device import AuroraDevice
-        from softarm.rig.ndi_server import AuroraPtyServer
+        from softarm.emulator.ndi_device import AuroraDevice
+        from softarm.emulator.ndi_server import AuroraPtyServer
         from softarm.rig.orientation import sensor_quaternion
         from softarm.rig.tracker import AuroraTracker, TrackerSettings
 

@@ -18,7 +18,7 @@ import sys
 import time
 import tty
 
-from softarm.rig.pressure_device import PressureDevice
+from softarm.emulator.pressure_device import PressureDevice
 from softarm.rig.pressure_link import PressureLink, PressureLinkError
 
 

@@ -33,8 +33,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "pysrc"))
 
-from softarm.rig.ndi_device import AuroraDevice  # noqa: E402
-from softarm.rig.ndi_server import AuroraPtyServer  # noqa: E402
+from softarm.emulator.ndi_device import AuroraDevice  # noqa: E402
+from softarm.emulator.ndi_server import AuroraPtyServer  # noqa: E402
 from softarm.rig.orientation import sensor_quaternion  # noqa: E402
 from softarm.rig.tracker import AuroraTracker, TrackerSettings  # noqa: E402
 

@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
 """Co-simulate one closed-loop scenario against the plant FMU (see --help).
 
-The logic lives in :mod:`softarm.simulation.cli`.
+The logic lives in :mod:`softarm.experiments.cosim`.
 """
 
 import sys
 
-from softarm.simulation.cli import main
+from softarm.experiments.cosim import main
 
 if __name__ == "__main__":
     sys.exit(main())

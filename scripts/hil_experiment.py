@@ -8,12 +8,12 @@
 
 Exit codes: 0 completed, 2 bad usage/configuration (no port opened), 3 rig
 fault, 130 SIGINT/SIGTERM; the chambers are vented in every case. The logic
-is in ``softarm.rig.hil``; see docs/hil.md.
+is in ``softarm.experiments.hil``; see docs/hil.md.
 """
 
 import sys
 
-from softarm.rig.hil import main
+from softarm.experiments.hil import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -1,4 +1,4 @@
-"""The controllers' model of the soft segment (SPEC section 1), from one parameter set.
+"""The controllers' model of the soft segment (docs/model.md section 1), from one parameter set.
 
 :class:`PlantParameters` holds the identified parameters; its methods give
 the coefficients of eq. (1): inertia ``M(q)``, its derivative, the
@@ -30,7 +30,7 @@ FMU_PARAMETER_NAMES = ("L", "m", "g", "D", "alpha", "A", "beta", "gamma", "n", "
 
 
 class OperatingBounds(NamedTuple):
-    """Bounds of inertia and stiffness over an operating range of ``q`` (SPEC section 1)."""
+    """Bounds of inertia and stiffness over an operating range of ``q`` (docs/model.md section 1)."""
 
     q_range: Tuple[float, float]
     """The range ``(q_low, q_high)`` [rad] the bounds hold on."""

@@ -1,4 +1,4 @@
-"""Adaptive baseline controller, eqs. (33)-(36) of the paper (SPEC section 4).
+"""Adaptive baseline controller, eqs. (33)-(36) of the paper (docs/model.md section 4).
 
 ::
 

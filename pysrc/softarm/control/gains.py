@@ -1,4 +1,4 @@
-"""Gain design and check for Proposition 2 of the paper (SPEC section 3).
+"""Gain design and check for Proposition 2 of the paper (docs/model.md section 3).
 
 With ``V = (r^2 + e^2)/2`` the closed loop of eq. (11) decays at rate
 ``sigma`` when, over the operating range,

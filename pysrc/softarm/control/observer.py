@@ -1,4 +1,4 @@
-"""Immersion-and-Invariance observer of the Bouc-Wen state (SPEC section 2, eqs. 3, 4, 19).
+"""Immersion-and-Invariance observer of the Bouc-Wen state (docs/model.md section 2, eqs. 3, 4, 19).
 
 The estimate is ``zhat = x3hat - eta`` with ``eta = Lobs*(1-alpha)*M(q)*qd``
 and the observer state ``x3hat`` driven by::

@@ -1,4 +1,4 @@
-"""Observer-based tracking controller, eq. (11) of the paper (SPEC section 3).
+"""Observer-based tracking controller, eq. (11) of the paper (docs/model.md section 3).
 
 With ``r = (dqr - qd) + lam*(qr - q)``::
 

@@ -9,7 +9,7 @@ deterministically. ``scripts/build_fmus.py`` (:mod:`.cli`) rebuilds ``fmus/``.
 """
 
 from .errors import ExportError
-from .fmu import export_fmu, fmu_files, model_identifier
+from .assemble import export_fmu, fmu_files, model_identifier
 from .frontend import load
 from .ode import to_ode
 

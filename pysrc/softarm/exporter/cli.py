@@ -17,7 +17,7 @@ import tempfile
 from pathlib import Path
 
 from .. import paths
-from . import fmu, packaging, reference
+from . import assemble, packaging, reference_results
 from .errors import ExportError
 from .frontend import load
 from .ode import to_ode
@@ -67,25 +67,37 @@ def build_into(folder: Path, library: Path, models: list[str], fmi_versions: lis
         ode = to_ode(flat)
         rel_tol = flat.experiment.get("Tolerance", DEFAULT_REL_TOL)
         for version in fmi_versions:
-            target = folder / f"fmi{version}" / f"{fmu.model_identifier(model)}.fmu"
+            target = folder / f"fmi{version}" / f"{assemble.model_identifier(model)}.fmu"
             target.parent.mkdir(parents=True, exist_ok=True)
-            packaging.write_fmu(fmu.fmu_files(ode, version), target)
+            packaging.write_fmu(assemble.fmu_files(ode, version), target)
             problems = validate_fmu(str(target))
             if problems:
                 raise ExportError(model, f"FMI {version} FMU fails validation:\n  "
                                   + "\n  ".join(problems))
             written.append(target)
-            for name, content in reference.reference_files(target, rel_tol).items():
+            for name, content in reference_results.reference_files(target, rel_tol).items():
                 (target.parent / name).write_bytes(content)
                 written.append(target.parent / name)
             log(f"built {target.relative_to(folder)} ({target.stat().st_size} bytes)")
     return written
 
 
+def default_out() -> Path | None:
+    """Where the FMUs are rebuilt by default: ``SOFTARM_FMU_DIR``, else the checkout's ``fmus/``."""
+    if os.environ.get("SOFTARM_FMU_DIR"):
+        return paths.fmu_dir()
+    root = paths.checkout_root()
+    return None if root is None else root / "fmus"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit status."""
     args = _parser().parse_args(argv)
-    out = args.out or paths.fmu_dir()
+    out = args.out or default_out()
+    if out is None:
+        print("error: this is an installed copy of softarm, not a source checkout: "
+              "give --out DIR for the FMUs", file=sys.stderr)
+        return 2
     versions = sorted(set(args.fmi_versions or [2, 3]))
     models = args.models or sorted(MODELS)
     parent = out.parent if not args.check else None

@@ -1,7 +1,7 @@
 """Everything pymoca 0.12.0 gets wrong, corrected in one place.
 
 Each function here works around one measured behaviour of the pinned pymoca;
-``tests/test_exporter_pymoca_workarounds.py`` has a regression test per item
+``tests/exporter/test_exporter_pymoca_workarounds.py`` has a regression test per item
 that fails when the pinned behaviour changes (then the workaround can go).
 
 1. Parse cache: pymoca caches parse trees in ``$XDG_CACHE_HOME/pymoca``; the

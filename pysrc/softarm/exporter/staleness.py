@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .packaging import read_fmu
-from .reference import read_csv
+from .reference_results import read_csv
 
 CSV_ATOL = 1e-9
 CSV_RTOL = 1e-9

@@ -7,7 +7,7 @@ FMPy's ``FMU2Slave`` / ``FMU3Slave``. The per-step path (:meth:`apply`,
 communication step costs about one FMI round trip and no list conversions.
 
 Inputs of the committed plant FMU: ``u`` (bending moment), ``tau_ext``,
-``F_tip_x``, ``F_tip_y`` (tip force, SPEC section 1); outputs ``q``, ``qd``,
+``F_tip_x``, ``F_tip_y`` (tip force, docs/model.md section 1); outputs ``q``, ``qd``,
 ``z``.
 """
 
@@ -88,7 +88,7 @@ class FmuPlant:
     tip_load_direction : {"lateral", "axial"}
         ``"lateral"`` (default): a horizontal line over a pulley, in the
         bending plane (``F_tip_x``); ``"axial"``: the weight hangs from the
-        tip, along the undeformed axis (``F_tip_y``). SPEC section 1: the
+        tip, along the undeformed axis (``F_tip_y``). docs/model.md section 1: the
         paper does not say which.
     tip_force : (float, float), optional
         Constant tip force ``(F_tip_x, F_tip_y)`` [N]; added to the tip load.

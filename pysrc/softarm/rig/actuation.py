@@ -1,4 +1,4 @@
-"""Bending moment -> three chamber pressures, and back (SPEC section 7).
+"""Bending moment -> three chamber pressures, and back (docs/model.md section 7).
 
 Chamber ``i`` at angle ``theta_i`` (0, 120, 240 degrees) bends the arm towards
 ``d_i = (cos theta_i, sin theta_i)`` with a moment ``gain * e_i``, where

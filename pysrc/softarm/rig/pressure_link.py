@@ -23,9 +23,9 @@ from typing import Callable, Deque, List, Optional, Sequence, Tuple
 import numpy as np
 import serial
 
-from . import pressure_protocol as wire
+from softarm.rig.protocols import pressure as wire
 from .config import P_MAX_HARDWARE, RigConfig
-from .pressure_protocol import DeviceState, ErrorCode, Frame, MessageType, VentReason
+from softarm.rig.protocols.pressure import DeviceState, ErrorCode, Frame, MessageType, VentReason
 
 _HINT_WIRE = ("check the cable, the port name, that the baud rate matches the firmware's, "
               "and that nothing else has the port open")

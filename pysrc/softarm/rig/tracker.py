@@ -18,7 +18,7 @@ stamped with the host's monotonic clock when it first arrived, so the loop
 pays only a lock. ``docs/tracker.md`` gives the measured latencies.
 
 Backends (``settings.backend``): ``"pyserial"`` is the project's NDI subset
-(:mod:`softarm.rig.ndi_protocol`) over any pyserial URL; ``"ndicapi"`` goes
+(:mod:`softarm.rig.protocols.ndi`) over any pyserial URL; ``"ndicapi"`` goes
 through ndicapi, the library scikit-surgerynditracker is built on, and
 needs a device path; ``"auto"`` takes ndicapi for device paths when it is
 installed and pyserial otherwise.
@@ -36,7 +36,7 @@ from typing import Callable, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from . import ndi_protocol as ndi
+from softarm.rig.protocols import ndi
 from .tracker_backends import BackendError, NdicapiBackend, SerialBackend
 
 CHECK_LINK = ("check that the Aurora System Control Unit is switched on, that the serial/USB cable "

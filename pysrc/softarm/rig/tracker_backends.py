@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from typing import Callable, List, Optional, Tuple
 
-from . import ndi_protocol as ndi
+from softarm.rig.protocols import ndi
 
 QUIET_LINE = 0.02
 """Silence [s] after which a partial reply is taken as corrupted (a 100-byte reply
@@ -55,7 +55,7 @@ def _decoding(what: str):
 
 
 class SerialBackend:
-    """The NDI subset of :mod:`softarm.rig.ndi_protocol` over a pyserial URL.
+    """The NDI subset of :mod:`softarm.rig.protocols.ndi` over a pyserial URL.
 
     Parameters
     ----------

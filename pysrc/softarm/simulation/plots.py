@@ -11,11 +11,11 @@ from typing import Dict, Mapping, Optional, Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from softarm.simulation.results import atomic_write
+from softarm.simulation.files import atomic_write
 
 
 def elastic_moment(q, z, parameters: Mapping) -> np.ndarray:
-    """``alpha*K(q)*q + (1-alpha)*K(q)*z`` [N m] (SPEC section 1) from FMU parameter names.
+    """``alpha*K(q)*q + (1-alpha)*K(q)*z`` [N m] (docs/model.md section 1) from FMU parameter names.
 
     ``parameters`` needs ``alpha``, ``k[1]``..``k[6]`` (or ``k`` as a
     6-sequence) and optionally ``symmetricStiffness`` (default true).

@@ -1,0 +1,231 @@
+"""Device-side state machine of the pressure link (docs/pressure-protocol.md, "Device behaviour")."""
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from softarm.rig.protocols import pressure as wire
+from softarm.emulator.pressure_device import PressureDevice
+from softarm.rig.protocols.pressure import DeviceState, ErrorCode, Frame, MessageType, VentReason
+
+
+class Host:
+    """Talks to a device in frames, with an explicit clock."""
+
+    def __init__(self, device):
+        self.device = device
+        self.decoder = wire.FrameDecoder()
+        self.seq = 0
+
+    def send(self, message_type, *fields, t=0.0, raw=None):
+        self.seq = self.seq % 255 + 1
+        data = raw if raw is not None else wire.encode(message_type, self.seq, *fields)
+        return self.decoder.feed(self.device.receive(data, t))
+
+    def tick(self, t):
+        return self.decoder.feed(self.device.tick(t))
+
+    def arm(self, t=0.0):
+        assert self.send(MessageType.HELLO, 1, t=t)[0].type == MessageType.HELLO_REPLY
+        return self.send(MessageType.ARM, t=t)
+
+
+def test_power_up_is_vented_and_refuses_setpoints():
+    device = PressureDevice()
+    host = Host(device)
+    assert device.vented and device.state == DeviceState.DISARMED
+    assert device.vent_reason == VentReason.POWER_UP
+    assert host.send(MessageType.SET_PRESSURES, 100, 100, 100) == [
+        Frame(MessageType.NAK, 1, (ErrorCode.NOT_ARMED,))]
+    assert host.send(MessageType.ARM) == [Frame(MessageType.NAK, 2, (ErrorCode.NO_HELLO,))]
+    assert host.send(MessageType.HEARTBEAT) == [Frame(MessageType.NAK, 3, (ErrorCode.NOT_ARMED,))]
+    assert device.vented
+
+
+def test_handshake_arm_and_setpoints():
+    device = PressureDevice(p_max=2.5, watchdog_timeout=0.1)
+    host = Host(device)
+    # HELLO_REPLY: version, 3 channels, p_max in mbar, watchdog in ms.
+    assert host.send(MessageType.HELLO, 1) == [Frame(MessageType.HELLO_REPLY, 1, (1, 3, 2500, 100))]
+    assert host.send(MessageType.ARM) == [Frame(MessageType.ACK, 2, (DeviceState.ARMED, 0, 0, 0))]
+    assert host.send(MessageType.SET_PRESSURES, 1500, 0, 750, t=0.01) == [
+        Frame(MessageType.ACK, 3, (DeviceState.ARMED, 1500, 0, 750))]
+    assert device.pressures == (1.5, 0.0, 0.75)
+    assert host.send(MessageType.GET_STATUS, t=0.02) == [
+        Frame(MessageType.STATUS, 4, (DeviceState.ARMED, VentReason.NONE, 1500, 0, 750))]
+
+
+def test_bytes_may_arrive_one_at_a_time():
+    device = PressureDevice()
+    Host(device).arm()
+    data = wire.encode(MessageType.SET_PRESSURES, 9, 10, 20, 30)
+    replies = b"".join(device.receive(data[i:i + 1], 0.001 * i) for i in range(len(data)))
+    assert wire.FrameDecoder().feed(replies) == [Frame(MessageType.ACK, 9, (1, 10, 20, 30))]
+
+
+def test_vent_command():
+    device = PressureDevice()
+    host = Host(device)
+    host.arm()
+    host.send(MessageType.SET_PRESSURES, 500, 600, 700, t=0.01)
+    reply = host.send(MessageType.VENT, t=0.02)
+    assert reply[0].type == MessageType.ACK and reply[0].fields == (DeviceState.DISARMED, 0, 0, 0)
+    assert device.vented and device.state == DeviceState.DISARMED
+    assert device.vent_events[-1].reason == VentReason.COMMAND and device.vent_events[-1].t == 0.02
+    assert host.send(MessageType.SET_PRESSURES, 1, 1, 1)[0].fields == (ErrorCode.NOT_ARMED,)
+
+
+def test_watchdog_vents_when_commands_stop_and_heartbeats_feed_it():
+    device = PressureDevice(watchdog_timeout=0.1)
+    host = Host(device)
+    host.arm(t=0.0)
+    host.send(MessageType.SET_PRESSURES, 1000, 0, 0, t=0.05)
+    for t in (0.12, 0.19, 0.26):  # heartbeats 70 ms apart keep it armed
+        assert host.tick(t - 1e-3) == []
+        assert host.send(MessageType.HEARTBEAT, t=t)[0].type == MessageType.ACK
+    assert device.pressures == (1.0, 0.0, 0.0)
+    assert host.tick(0.26 + 0.1) == []  # exactly the timeout: not yet
+    status = host.tick(0.26 + 0.1 + 1e-6)
+    assert status == [Frame(MessageType.STATUS, 0, (DeviceState.TRIPPED, VentReason.WATCHDOG, 0, 0, 0))]
+    assert device.vented and device.vent_events[-1].reason == VentReason.WATCHDOG
+    assert host.tick(1.0) == []  # trips once
+    assert host.send(MessageType.SET_PRESSURES, 1, 1, 1, t=1.0)[0].fields == (ErrorCode.NOT_ARMED,)
+    # Re-arming starts a fresh watchdog period.
+    assert host.send(MessageType.ARM, t=2.0)[0].fields[0] == DeviceState.ARMED
+    assert host.tick(2.05) == []
+
+
+def test_any_valid_frame_feeds_the_watchdog():
+    # Spec: "every valid frame (any type) restarts it", GET_STATUS included.
+    device = PressureDevice(watchdog_timeout=0.1)
+    host = Host(device)
+    host.arm(t=0.0)
+    for t in (0.08, 0.16, 0.24):
+        assert host.tick(t - 0.001) == []
+        assert host.send(MessageType.GET_STATUS, t=t)[0].type == MessageType.STATUS
+    assert device.state == DeviceState.ARMED
+    assert host.tick(0.341)[0].fields[1] == VentReason.WATCHDOG
+
+
+def test_receive_runs_the_watchdog_first():
+    device = PressureDevice(watchdog_timeout=0.1)
+    host = Host(device)
+    host.arm(t=0.0)
+    assert host.tick(0.05) == [] and host.tick(0.1) == []
+    # A setpoint arriving 160 ms after the last valid frame finds the device tripped.
+    replies = host.send(MessageType.SET_PRESSURES, 100, 100, 100, t=0.16)
+    assert [f.type for f in replies] == [MessageType.STATUS, MessageType.NAK]
+    assert device.vented
+
+
+def test_a_late_caller_does_not_trip_on_bytes_that_waited_for_it():
+    # The emulator was descheduled for 0.5 s: the setpoint may have arrived on
+    # time, so it is served; the watchdog then counts from it.
+    device = PressureDevice(watchdog_timeout=0.1)
+    host = Host(device)
+    host.arm(t=0.0)
+    assert host.send(MessageType.SET_PRESSURES, 100, 100, 100, t=0.5)[0].type == MessageType.ACK
+    assert host.tick(0.55) == []
+    assert host.tick(0.601)[0].fields[:2] == (DeviceState.TRIPPED, VentReason.WATCHDOG)
+    # A late caller with nothing valid in the batch still trips.
+    host.send(MessageType.ARM, t=1.0)
+    replies = host.send(None, raw=b"\x13\x37\x00", t=1.5)
+    assert [f.type for f in replies] == [MessageType.NAK, MessageType.STATUS]
+    assert device.vented
+
+
+def test_corrupt_frames_beyond_the_limit_vent():
+    device = PressureDevice(corrupt_limit=3)
+    host = Host(device)
+    host.arm()
+    host.send(MessageType.SET_PRESSURES, 800, 0, 0)
+    bad = bytearray(wire.encode(MessageType.SET_PRESSURES, 50, 900, 0, 0))
+    bad[3] ^= 0x10
+    for _ in range(2):
+        assert host.send(None, raw=bytes(bad)) == [Frame(MessageType.NAK, 0, (ErrorCode.BAD_FRAME,))]
+    assert device.pressures == (0.8, 0.0, 0.0)  # two in a row are tolerated
+    host.send(MessageType.HEARTBEAT)  # a valid frame resets the count
+    for _ in range(2):
+        host.send(None, raw=bytes(bad))
+    assert not device.vented
+    replies = host.send(None, raw=bytes(bad))
+    assert replies == [Frame(MessageType.NAK, 0, (ErrorCode.BAD_FRAME,)),
+                       Frame(MessageType.STATUS, 0, (DeviceState.TRIPPED, VentReason.CORRUPT_FRAMES, 0, 0, 0))]
+    assert device.vented and device.corrupt_frames == 5
+
+
+def test_setpoint_above_p_max_vents():
+    device = PressureDevice(p_max=2.0)
+    host = Host(device)
+    host.arm()
+    host.send(MessageType.SET_PRESSURES, 1000, 1000, 0)
+    reply = host.send(MessageType.SET_PRESSURES, 2001, 0, 0)
+    assert reply == [Frame(MessageType.NAK, host.seq, (ErrorCode.OUT_OF_RANGE,))]
+    assert device.vented and device.state == DeviceState.TRIPPED
+    assert device.vent_reason == VentReason.OUT_OF_RANGE
+
+
+def test_wrong_version_cannot_arm_and_hello_vents_an_armed_device():
+    device = PressureDevice()
+    host = Host(device)
+    assert host.send(MessageType.HELLO, 7)[0].fields[0] == 1  # reports its own version
+    assert host.send(MessageType.ARM)[0].fields == (ErrorCode.NO_HELLO,)
+    host.arm()
+    host.send(MessageType.SET_PRESSURES, 300, 300, 300)
+    host.send(MessageType.HELLO, 1)
+    assert device.vented and device.state == DeviceState.DISARMED
+
+
+def test_device_to_host_types_are_refused():
+    device = PressureDevice()
+    host = Host(device)
+    assert host.send(MessageType.ACK, 1, 0, 0, 0)[0].fields == (ErrorCode.UNKNOWN_TYPE,)
+
+
+def test_fault_hooks_corrupt_replies_and_stall():
+    device = PressureDevice(watchdog_timeout=0.1)
+    host = Host(device)
+    host.arm()
+    device.faults.corrupt_replies = 1
+    assert host.send(MessageType.HEARTBEAT) == []
+    assert len(host.decoder.errors) == 1 and "CRC" in str(host.decoder.errors[0])
+    assert host.send(MessageType.HEARTBEAT)[0].type == MessageType.ACK  # only one was corrupted
+    device.faults.stalled = True
+    assert host.send(MessageType.SET_PRESSURES, 500, 0, 0, t=0.01) == []
+    assert host.tick(5.0) == []  # a hung firmware runs no watchdog either
+    assert device.pressures == (0.0, 0.0, 0.0)
+
+
+def test_bad_construction():
+    with pytest.raises(ValueError, match="p_max"):
+        PressureDevice(p_max=0.0)
+    with pytest.raises(ValueError, match="watchdog_timeout"):
+        PressureDevice(watchdog_timeout=0.0)
+    with pytest.raises(ValueError, match="corrupt_limit"):
+        PressureDevice(corrupt_limit=0)
+
+
+@settings(deadline=None, max_examples=200)
+@given(st.lists(st.one_of(
+    st.binary(max_size=30),
+    st.tuples(st.sampled_from(list(MessageType)), st.integers(0, 255),
+              st.lists(st.integers(0, 0xFFFF), max_size=5)),
+), max_size=30))
+def test_no_byte_stream_crashes_the_device_or_exceeds_p_max(chunks):
+    """Fuzz: junk and well-formed frames with random fields, interleaved."""
+    device = PressureDevice(p_max=2.0)
+    Host(device).arm(t=0.0)  # armed, so random setpoints are applied or refused
+    t = 0.0
+    for chunk in chunks:
+        if isinstance(chunk, tuple):
+            kind, seq, fields = chunk
+            try:
+                chunk = wire.encode(kind, seq, *fields)
+            except ValueError:
+                continue  # wrong field count or range for that type
+        t += 0.01
+        reply = device.receive(chunk, t)
+        for frame in wire.FrameDecoder().feed(reply):
+            assert frame.type >= 0x80  # the device only ever sends device frames
+        assert all(0.0 <= p <= 2.0 for p in device.pressures)
+        assert device.state in tuple(DeviceState)

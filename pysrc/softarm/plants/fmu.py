@@ -94,6 +94,13 @@ class FmuPlant:
         Constant tip force ``(F_tip_x, F_tip_y)`` [N]; added to the tip load.
     instance_name : str
         FMU instance name.
+    reuse_instance : bool
+        Keep the FMU instance across runs: :meth:`stop` terminates it and the
+        next :meth:`start` resets it (``fmi2Reset`` / ``fmi3Reset``: back to
+        the state right after instantiation) instead of freeing and
+        instantiating again. The results are bitwise those of a fresh
+        instance (tests/simulation/test_plant_reuse.py); :meth:`close` frees
+        it. After an FMU error the instance is always freed.
 
     Raises
     ------
@@ -108,7 +115,8 @@ class FmuPlant:
     def __init__(self, fmu_path: Union[str, os.PathLike], step_size: float = 1e-3,
                  parameters: Optional[Mapping[str, object]] = None, tau_ext: float = 0.0,
                  tip_load_g: float = 0.0, tip_force: Optional[Tuple[float, float]] = None,
-                 instance_name: str = "plant", tip_load_direction: str = "lateral"):
+                 instance_name: str = "plant", tip_load_direction: str = "lateral",
+                 reuse_instance: bool = False):
         import fmpy
 
         self.fmu_path = Path(fmu_path)
@@ -136,6 +144,31 @@ class FmuPlant:
             problems.append(f"FMU lacks the plant variables {missing}")
         if not (isinstance(step_size, (int, float)) and math.isfinite(step_size) and step_size > 0):
             problems.append(f"step_size must be a positive number of seconds, not {step_size!r}")
+        self.step_size = float(step_size) if not problems else 1e-3
+        self.configure(parameters, tau_ext=tau_ext, tip_load_g=tip_load_g, tip_force=tip_force,
+                       tip_load_direction=tip_load_direction, _problems=problems)
+        self.instance_name = instance_name
+        self._vr_in = [self._variables[n].valueReference for n in INPUTS]
+        self._vr_out = [self._variables[n].valueReference for n in OUTPUTS]
+        self.reuse_instance = bool(reuse_instance)
+
+        self.unzip_dir = fmpy.extract(str(self.fmu_path))
+        self._cleanup = weakref.finalize(self, shutil.rmtree, self.unzip_dir, True)
+        self._fmu = None
+        self._kept = None
+        self._errored = False
+        self.messages: List[str] = []
+        """The FMU's latest log messages (at most ``MAX_MESSAGES``)."""
+
+    def configure(self, parameters: Optional[Mapping[str, object]] = None, tau_ext: float = 0.0,
+                  tip_load_g: float = 0.0, tip_force: Optional[Tuple[float, float]] = None,
+                  tip_load_direction: str = "lateral", _problems: Optional[List[str]] = None) -> None:
+        """Replace the parameter overrides and the constant loads for the next :meth:`start`.
+
+        Same arguments and checks as the constructor; on a problem nothing
+        changes and :class:`PlantConfigError` lists every one.
+        """
+        problems = [] if _problems is None else _problems
         if not (math.isfinite(tau_ext)):
             problems.append(f"tau_ext must be finite, not {tau_ext!r}")
         if not (math.isfinite(tip_load_g) and tip_load_g >= 0):
@@ -143,11 +176,10 @@ class FmuPlant:
         if tip_load_direction not in TIP_LOAD_DIRECTIONS:
             problems.append(f"tip_load_direction must be one of {', '.join(TIP_LOAD_DIRECTIONS)}, "
                             f"not {tip_load_direction!r}")
-        self.overrides = self._convert_overrides(parameters or {}, problems)
+        overrides = self._convert_overrides(parameters or {}, problems)
         if problems:
             raise PlantConfigError(problems)
-
-        self.step_size = float(step_size)
+        self.overrides = overrides
         self.parameters = {**self.start_values(), **self.overrides}
         fx, fy = (0.0, 0.0) if tip_force is None else (float(tip_force[0]), float(tip_force[1]))
         g = float(self.parameters.get("g", 9.81))
@@ -158,16 +190,6 @@ class FmuPlant:
         self.inputs = {"u": 0.0, "tau_ext": float(tau_ext),
                        "F_tip_x": fx + (weight if lateral else 0.0),
                        "F_tip_y": fy + (0.0 if lateral else weight)}
-        self.instance_name = instance_name
-        self._vr_in = [self._variables[n].valueReference for n in INPUTS]
-        self._vr_out = [self._variables[n].valueReference for n in OUTPUTS]
-
-        self.unzip_dir = fmpy.extract(str(self.fmu_path))
-        self._cleanup = weakref.finalize(self, shutil.rmtree, self.unzip_dir, True)
-        self._fmu = None
-        self._errored = False
-        self.messages: List[str] = []
-        """The FMU's latest log messages (at most ``MAX_MESSAGES``)."""
 
     # -- configuration -------------------------------------------------
 
@@ -239,20 +261,29 @@ class FmuPlant:
                       modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName=self.instance_name)
         self._t0 = self._t = float(start_time)
+        kept, self._kept = self._kept, None
         try:
             if self.fmi_version == 2:
-                fmu = fmi2.FMU2Slave(**common)
-                self._fmu = fmu
-                fmu.instantiate(callbacks=self._fmi2_callbacks())
+                if kept is not None:
+                    fmu = self._fmu = kept
+                    fmu.reset()
+                else:
+                    fmu = fmi2.FMU2Slave(**common)
+                    self._fmu = fmu
+                    fmu.instantiate(callbacks=self._fmi2_callbacks())
                 fmu.setupExperiment(startTime=self._t0)
                 self._set_parameters(fmu)
                 fmu.setReal(self._vr_in, [self.inputs[n] for n in INPUTS])
                 fmu.enterInitializationMode()
                 fmu.exitInitializationMode()
             else:
-                fmu = fmi3.FMU3Slave(**common)
-                self._fmu = fmu
-                fmu.instantiate(logMessage=self._log_fmi3)
+                if kept is not None:
+                    fmu = self._fmu = kept
+                    fmu.reset()
+                else:
+                    fmu = fmi3.FMU3Slave(**common)
+                    self._fmu = fmu
+                    fmu.instantiate(logMessage=self._log_fmi3)
                 self._set_parameters(fmu)
                 fmu.setFloat64(self._vr_in, [self.inputs[n] for n in INPUTS])
                 fmu.enterInitializationMode(startTime=self._t0)
@@ -389,18 +420,28 @@ class FmuPlant:
         return ()
 
     def stop(self) -> None:
-        """Terminate and free the FMU instance. Safe to call twice."""
+        """Terminate the FMU instance and free it (keep it with ``reuse_instance``). Safe to call twice."""
+        self._release(keep=self.reuse_instance)
+
+    def _release(self, keep: bool) -> None:
         fmu, self._fmu = self._fmu, None
         # Back to the class's apply/advance, which refuse to run unstarted.
         self.__dict__.pop("apply", None)
         self.__dict__.pop("advance", None)
         if fmu is None:
-            return
-        if not self._errored:  # after an error FMI allows only freeInstance
+            fmu, self._kept = self._kept, None
+            if fmu is None or keep:
+                self._kept = fmu
+                return
+        elif not self._errored:  # after an error FMI allows only freeInstance
             try:
                 fmu.terminate()
             except Exception:
-                pass  # freeing is what matters
+                keep = False  # freeing is what matters
+            else:
+                if keep:
+                    self._kept = fmu
+                    return
         try:
             fmu.freeInstance()
         except Exception:
@@ -409,7 +450,7 @@ class FmuPlant:
 
     def close(self) -> None:
         """Free the instance and delete the extracted FMU folder."""
-        self.stop()
+        self._release(keep=False)
         self._cleanup()
 
     def __enter__(self) -> "FmuPlant":

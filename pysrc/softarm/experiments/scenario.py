@@ -148,6 +148,8 @@ def build(scenario: Scenario, plant_factory=None) -> Tuple[object, object, objec
     if plant_factory is not None:
         if not problems:
             plant = plant_factory(scenario)
+            if scenario.fmu is not None:  # the controller's nominal model is that FMU's
+                nominal = PlantParameters.from_fmu(scenario.fmu_path())
     else:
         try:
             plant = FmuPlant(scenario.fmu_path(), step_size=comm_step if comm_step > 0 else 1e-3,

@@ -252,6 +252,7 @@ class StudyTable:
         return finite_or_none({
             "runs": len(self.study.runs()), "completed": len(self.rows) - failed, "failed": failed,
             "missing": len(self.study.runs()) - len(self.rows), "lost": len(self.lost),
+            "executed": self.executed,
             "wall_time_s": self.wall_time_s, "running_time_s": running, "runs_per_s": rate,
             "executor": self.executor,
             "workers": self.workers,

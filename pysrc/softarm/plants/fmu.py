@@ -35,6 +35,13 @@ TIP_LOAD_DIRECTIONS = ("lateral", "axial")
 """How a tip weight pulls: over a pulley in the bending plane, or hanging from the tip."""
 
 
+def _raw(function):
+    """The same C function as a prototype without argtypes (see ``_bind_fast_path``)."""
+    if isinstance(function, ctypes._CFuncPtr):
+        return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
+    return function
+
+
 class FmuError(ValueError):
     """The FMU file cannot be used (missing, not a zip, bad modelDescription)."""
 
@@ -315,62 +322,80 @@ class FmuPlant:
         # directly, and apply/advance are closures over local names (no
         # attribute lookups per step). They replace the methods on the
         # instance until stop().
+        #
+        # The C functions are called through prototypes without argtypes,
+        # with every argument a prebuilt ctypes object of the exact C type:
+        # FMPy's argtypes convert each argument in Python on every call
+        # (about 0.5 us of a 1 us GetReal; benchmarks/sweep_scaling.py).
+        # The values passed are the same doubles, so results do not change.
         functions = getattr(fmu, "_functions", {})
         v2 = self.fmi_version == 2
         prefix, real = ("fmi2", "Real") if v2 else ("fmi3", "Float64")
-        set_real = functions.get(f"{prefix}Set{real}") or getattr(fmu, f"{prefix}Set{real}")
-        get_real = functions.get(f"{prefix}Get{real}") or getattr(fmu, f"{prefix}Get{real}")
-        do_step = functions.get(f"{prefix}DoStep") or getattr(fmu, f"{prefix}DoStep")
-        comp = fmu.component
+        set_real = _raw(functions.get(f"{prefix}Set{real}") or getattr(fmu, f"{prefix}Set{real}"))
+        get_real = _raw(functions.get(f"{prefix}Get{real}") or getattr(fmu, f"{prefix}Get{real}"))
+        do_step = _raw(functions.get(f"{prefix}DoStep") or getattr(fmu, f"{prefix}DoStep"))
+        comp = ctypes.c_void_p(fmu.component)
         vr_u = (ctypes.c_uint32 * 1)(self._vr_in[0])
         u_value = (ctypes.c_double * 1)(0.0)
         vr_y = (ctypes.c_uint32 * 3)(*self._vr_out)
         y = (ctypes.c_double * 3)()
-        flags = [ctypes.c_bool() for _ in range(3)]
-        step_args = (True,) + tuple(ctypes.pointer(f) for f in flags) + (ctypes.pointer(ctypes.c_double()),)
-        terminate_flag = flags[1]
+        one, three = ctypes.c_size_t(1), ctypes.c_size_t(3)
         t0, h = self._t0, self.step_size
+        t_arg, h_arg = ctypes.c_double(t0), ctypes.c_double(h)
+        if v2:
+            set_args = (comp, vr_u, one, u_value)
+            get_args = (comp, vr_y, three, y)
+            step_args = (comp, t_arg, h_arg, ctypes.c_int(1))
+            terminate_flag = None
+        else:
+            flags = [ctypes.c_bool() for _ in range(3)]
+            set_args = (comp, vr_u, one, u_value, one)
+            get_args = (comp, vr_y, three, y, three)
+            step_args = ((comp, t_arg, h_arg, ctypes.c_bool(True))
+                         + tuple(ctypes.byref(f) for f in flags) + (ctypes.byref(ctypes.c_double()),))
+            terminate_flag = flags[1]
         inf = math.inf
         fail = self._fail
         new_sample = _new_sample
         sample_type = PlantSample
         k = 0
 
+        def fail_at(message: str):
+            self._t = t0 + k * h
+            fail(message)
+
         def apply(u: float) -> None:
-            u_value[0] = u
             try:
-                status = set_real(comp, vr_u, 1, u_value) if v2 else set_real(comp, vr_u, 1, u_value, 1)
+                u_value[0] = u
+                status = set_real(*set_args)
             except Exception as exc:
-                fail(f"setting u = {u!r} failed: {exc}")
+                fail_at(f"setting u = {u!r} failed: {exc}")
             if status > 1:
-                fail(f"setting u = {u!r} failed (FMI status {status})")
+                fail_at(f"setting u = {u!r} failed (FMI status {status})")
 
         def advance() -> PlantSample:
             nonlocal k
+            t_arg.value = t0 + k * h
             try:
-                if v2:
-                    status = do_step(comp, t0 + k * h, h, 1)
-                else:
-                    status = do_step(comp, t0 + k * h, h, *step_args)
-                    if terminate_flag.value:
-                        fail("the FMU requested termination")
+                status = do_step(*step_args)
             except Exception as exc:
-                fail(f"doStep failed: {exc}")
+                fail_at(f"doStep failed: {exc}")
             if status > 1:
-                fail(f"doStep from t = {t0 + k * h:.6g} s failed (FMI status {status})")
+                fail_at(f"doStep from t = {t0 + k * h:.6g} s failed (FMI status {status})")
+            if terminate_flag is not None and terminate_flag.value:
+                fail_at("the FMU requested termination")
             k += 1
             # Time from the step count, so 20 000 steps of 1 ms end at exactly 20 s.
-            t = self._t = t0 + k * h
-            status = get_real(comp, vr_y, 3, y) if v2 else get_real(comp, vr_y, 3, y, 3)
-            if status > 1:
-                fail(f"reading the outputs failed (FMI status {status})")
+            t = t0 + k * h
+            if get_real(*get_args) > 1:
+                fail_at("reading the outputs failed (FMI status > 1)")
             q, qd, z = y
             if not (-inf < q < inf and -inf < qd < inf) or z != z:
-                fail(f"non-finite output q = {q}, qd = {qd}, z = {z}")
+                fail_at(f"non-finite output q = {q}, qd = {qd}, z = {z}")
             return new_sample(sample_type, (t, q, qd, z))
 
         self.apply, self.advance = apply, advance
-        status = get_real(comp, vr_y, 3, y) if v2 else get_real(comp, vr_y, 3, y, 3)
+        status = get_real(*get_args)
         if status > 1:
             fail(f"reading the initial outputs failed (FMI status {status})")
         self._first = new_sample(sample_type, (t0, y[0], y[1], y[2]))

@@ -25,6 +25,8 @@ import numpy as np
 
 from softarm.control.base import ReferenceSample
 
+_new_sample = tuple.__new__
+
 
 class StepReference:
     """``q = amplitude`` for ``t >= start_time``, else 0 (derivatives 0).
@@ -75,7 +77,8 @@ class SineReference:
         """Reference at time ``t`` [s]."""
         wt = self.frequency * t
         s = math.sin(wt)
-        return ReferenceSample(self.amplitude * s, self._amp_w * math.cos(wt), -self._amp_w2 * s)
+        # tuple.__new__: a NamedTuple's own __new__ is a Python call per sample.
+        return _new_sample(ReferenceSample, (self.amplitude * s, self._amp_w * math.cos(wt), -self._amp_w2 * s))
 
 
 #: How many problems the message of a :class:`CsvReferenceError` spells out (all are kept).

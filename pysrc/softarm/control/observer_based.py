@@ -12,6 +12,8 @@ measurement, then advances the observer over the sample with the returned
 
 from __future__ import annotations
 
+import math
+
 from softarm.control._checks import check_positive
 from softarm.control.base import Measurement, ReferenceSample
 from softarm.control.observer import IIObserver
@@ -72,16 +74,46 @@ class ObserverBasedController:
 
     def step(self, t: float, measurement: Measurement, reference: ReferenceSample) -> float:
         """Return ``u`` [N m] for the measurement at ``t`` and advance the observer by ``dt``."""
+        # IIObserver._terms and IIObserver._advance written out in one
+        # function (same operations in the same order, so bitwise the same
+        # numbers): two calls and their attribute lookups are a measurable
+        # share of a 1 kHz step in Python (benchmarks/sweep_scaling.py).
         q, qd = measurement
         qr, dqr, ddqr = reference
-        observer = self.observer
-        M, K, known = observer._terms(q, qd)
-        zhat = observer._zhat
+        obs = self.observer
+        a0, a2, a4, da2, da4, b1, b3, b5, k0, k1, k2, k3, k4, k5, sym, D, alpha, A = obs._constants
+        gain = obs._gain
+        c = obs._c
+        q2 = q * q
+        s = abs(q) if sym else q
+        K = k0 + s * (k1 + s * (k2 + s * (k3 + s * (k4 + s * k5))))
+        M = a0 + q2 * (a2 + q2 * a4)
+        dM = q * (da2 + q2 * da4)
+        known = alpha * K * q + (0.5 * dM * qd + D) * qd + q * (b1 + q2 * (b3 + q2 * b5))
+        measured = gain * (dM * qd * qd - known) + A * qd
+        eta = gain * M * qd
+        x3hat = obs._x3hat
+        if x3hat is None:
+            x3hat = eta
+            zhat = 0.0
+        else:  # end-point half of the trapezoid over the sample that just ended
+            half_dt = obs._half_dt
+            x3 = x3hat + half_dt * (measured - obs._measured + obs._coupling)
+            zhat = (x3 - eta) / (1.0 + half_dt * c * K)
+            x3hat = zhat + eta
+        coupling = c * K * zhat
         velocity_error = dqr - qd
         lam = self.lam
         r = velocity_error + lam * (qr - q)
         u = (known + self._one_minus_alpha * K * zhat
              + M * (ddqr + lam * velocity_error + self.Kc * r))
-        observer._advance(qd, u)
+        beta, gamma, n, gain, dt = obs._bw
+        zn = abs(zhat) ** n
+        rate = (measured + gain * u - coupling
+                - beta * abs(qd) * math.copysign(zn, zhat) - gamma * qd * zn)
+        obs._x3hat = x3hat + dt * rate
+        obs._measured = measured
+        obs._coupling = coupling
+        obs._zhat = zhat
         self.zhat = zhat
         return u

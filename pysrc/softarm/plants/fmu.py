@@ -394,7 +394,18 @@ class FmuPlant:
                 fail_at(f"non-finite output q = {q}, qd = {qd}, z = {z}")
             return new_sample(sample_type, (t, q, qd, z))
 
-        self.apply, self.advance = apply, advance
+        def apply_advance(u: float) -> PlantSample:
+            # apply(u) then advance() in one call (the loop's common case).
+            try:
+                u_value[0] = u
+                status = set_real(*set_args)
+            except Exception as exc:
+                fail_at(f"setting u = {u!r} failed: {exc}")
+            if status > 1:
+                fail_at(f"setting u = {u!r} failed (FMI status {status})")
+            return advance()
+
+        self.apply, self.advance, self.apply_advance = apply, advance, apply_advance
         status = get_real(*get_args)
         if status > 1:
             fail(f"reading the initial outputs failed (FMI status {status})")
@@ -453,6 +464,7 @@ class FmuPlant:
         # Back to the class's apply/advance, which refuse to run unstarted.
         self.__dict__.pop("apply", None)
         self.__dict__.pop("advance", None)
+        self.__dict__.pop("apply_advance", None)
         if fmu is None:
             fmu, self._kept = self._kept, None
             if fmu is None or keep:

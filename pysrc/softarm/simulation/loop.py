@@ -12,7 +12,9 @@ Timing, per communication step ``k`` (``h = plant.step_size``)::
     record (t_k, q_ref(t_k), q, qd, z, zhat, u, q_ref - q, *extras)
     plant.apply(u); sample_{k+1} = plant.advance()      (until t_k = duration)
 
-where ``hold = controller.dt / h`` must be a whole number: the moment is a
+(a plant may offer ``apply_advance(u)``, both in one call, as the FMU
+plant does; the loop then uses it), where ``hold = controller.dt / h`` must
+be a whole number: the moment is a
 zero-order hold over ``hold`` communication steps. ``u`` in a row is the
 moment applied from that row's time to the next. The last row (at
 ``duration``) also gets a controller call, so every row has its own ``u``.
@@ -181,40 +183,59 @@ def run_loop(plant: Plant, controller: Controller, reference: ReferenceLike, dur
     has_zhat = hasattr(controller, "zhat")
     has_extras = bool(extra_columns)
     stop_reason, fault, fault_time, stop_error = COMPLETED, None, None, None
-    steps = 0
+    k = 0
     wall_start = time.perf_counter()
     try:
         sample = plant.start(start_time)
         # Local names: attribute and global lookups are a measurable share of
-        # a 1 kHz step in Python (see benchmarks/cosim_overhead.py --profile).
+        # a 1 kHz step in Python (see benchmarks/sweep_scaling.py).
         record = recorder.append
         step = controller.step
         apply = plant.apply
         advance = plant.advance
         extra_values = plant.extra_values
         new_measurement = tuple.__new__  # a NamedTuple's own __new__ costs a Python call
-        nan = math.nan
-        u = nan
-        zhat = nan
-        for k in range(n_steps + 1):
-            t, q, qd, z = sample
-            ref = ref_at(t)
-            if k % hold == 0:
-                u = step(t, new_measurement(Measurement, (q, qd)), ref)
+        measurement_type = Measurement
+        inf = math.inf
+        u = math.nan
+        zhat = math.nan
+        apply_advance = getattr(plant, "apply_advance", None)
+        if hold == 1 and not has_extras and apply_advance is not None:
+            # The common case (controller at the communication step, no extra
+            # columns, a plant with apply_advance) without the per-step
+            # branches and with one plant call per step; same rows as below.
+            for k in range(n_steps + 1):
+                t, q, qd, z = sample
+                ref = ref_at(t)
+                u = step(t, new_measurement(measurement_type, (q, qd)), ref)
                 if has_zhat:
                     zhat = controller.zhat
-                if not (-math.inf < u < math.inf):
+                if not (-inf < u < inf):
                     raise _NonFiniteControl(u, t)
-            q_ref = ref[0]
-            if has_extras:
-                record((t, q_ref, q, qd, z, zhat, u, q_ref - q) + tuple(extra_values()))
-            else:
+                q_ref = ref[0]
                 record((t, q_ref, q, qd, z, zhat, u, q_ref - q))
-            if k == n_steps:
-                break
-            apply(u)
-            sample = advance()
-            steps += 1
+                if k == n_steps:
+                    break
+                sample = apply_advance(u)
+        else:
+            for k in range(n_steps + 1):
+                t, q, qd, z = sample
+                ref = ref_at(t)
+                if k % hold == 0:
+                    u = step(t, new_measurement(measurement_type, (q, qd)), ref)
+                    if has_zhat:
+                        zhat = controller.zhat
+                    if not (-inf < u < inf):
+                        raise _NonFiniteControl(u, t)
+                q_ref = ref[0]
+                if has_extras:
+                    record((t, q_ref, q, qd, z, zhat, u, q_ref - q) + tuple(extra_values()))
+                else:
+                    record((t, q_ref, q, qd, z, zhat, u, q_ref - q))
+                if k == n_steps:
+                    break
+                apply(u)
+                sample = advance()
     except BaseException as exc:  # noqa: B036 - the loop must make the plant safe on anything
         stop_error = _safe_stop(plant)
         stop_reason, fault = _classify(exc), exc
@@ -226,6 +247,7 @@ def run_loop(plant: Plant, controller: Controller, reference: ReferenceLike, dur
     finally:
         wall_time = time.perf_counter() - wall_start
         recorder.close()
+    steps = k  # communication steps completed: k advances before row k
 
     data = recorder.to_array()
     metrics = compute_metrics(data["t"], data["error"], data["q_ref"])

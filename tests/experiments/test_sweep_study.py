@@ -53,7 +53,7 @@ def test_the_minimal_form_expands_as_documented():
     assert len(runs) == 72
     assert study.input_names == ["plant.A", "gains.Kc", "plant.beta"]
     kc = sorted({r.inputs["gains.Kc"] for r in runs})
-    assert kc == pytest.approx([40.0, 80.0, 160.0], rel=1e-12)  # log spacing: ratio 2
+    assert kc == [40.0, 80.0, 160.0]  # log spacing: ratio 2 (12 significant digits)
     assert sorted({r.inputs["plant.A"] for r in runs}) == [0.075, 0.15, 0.225]
     betas = {r.inputs["plant.beta"] for r in runs}
     assert len(betas) == 4 and all(0.5 <= b <= 1.5 for b in betas)

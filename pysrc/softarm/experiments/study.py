@@ -623,7 +623,9 @@ class _Checker:
                 grid = np.geomspace(start, stop, num)
             else:
                 grid = np.linspace(start, stop, num)
-            return Axis(name, targets, scaled, values=tuple(float(v) for v in grid))
+            # 12 significant digits: 40, 80, 160 rather than 79.99999999999996
+            # (the table's values are the ones run, whatever their digits).
+            return Axis(name, targets, scaled, values=tuple(float(f"{v:.12g}") for v in grid))
         self.add(location, "needs values (a list), a range (start, stop, num) or a distribution (dist)")
         return None
 

@@ -197,3 +197,20 @@ def test_the_shipped_studies_load():
     for name in names:
         study = load_study(REPO_ROOT / "examples" / "studies" / name)
         assert study.runs(), name
+
+
+def test_a_study_on_the_fmi3_plant_runs_as_cosimulate_would():
+    """fmu = the committed FMI 3.0 plant: the study's row equals a direct run_scenario (bitwise RMSE)."""
+    from softarm.experiments.scenario import Scenario, run_scenario
+    from softarm.experiments.sweep import run_study
+    from softarm.paths import plant_fmu
+
+    fmu = plant_fmu(3)
+    study = parse_study(f'[scenario]\nfmu = "{fmu}"\nduration = 0.5\ncontroller = "adaptive"\n'
+                        '[scenario.plant]\nA = 0.2\n')
+    assert study.fmu_path == fmu
+    row = run_study(study, serial=True).rows[0]
+    direct, _, _ = run_scenario(Scenario(controller="adaptive", duration=0.5, plant={"A": 0.2}, fmu=fmu),
+                                out_dir=None, plots=False)
+    assert row["status"] == "completed" and row["rmse"] == direct.metrics.rmse
+    assert row["steps"] == 500

@@ -167,6 +167,9 @@ def execute(payload: dict, fmu_sha: str, keep_timeseries: bool = False) -> dict:
     except (ScenarioError, PlantConfigError, ValueError) as exc:
         row = _row(spec, INVALID, str(exc), None, time.perf_counter() - started, 0)
         return {"row": row, "data": None}
+    except Exception as exc:  # noqa: BLE001 - any other failure of one run is its row, the study goes on
+        row = _row(spec, "error", f"{type(exc).__name__}: {exc}", None, time.perf_counter() - started, 0)
+        return {"row": row, "data": None}
     if result.stop_reason == INTERRUPTED:
         raise KeyboardInterrupt
     status, message, metrics = _assess(result, spec)
@@ -303,7 +306,7 @@ def run_study(study: Union[Study, str, os.PathLike], client=None, out_dir=None, 
     executor, n_workers, lost = "serial", 1, []
     own_cluster = None
     try:
-        if serial and client is None:
+        if (serial and client is None) or not pending:
             _FMU_FILES[shipment.sha] = str(study.fmu_path)
             for spec in pending:
                 finished(execute(spec.to_dict(), shipment.sha, keep_timeseries))
@@ -363,14 +366,11 @@ def _local_client(workers: Optional[int]):
 
     from distributed import Client, LocalCluster
 
-    try:
-        import bokeh  # noqa: F401 - the dashboard needs it
-        dashboard = ":0"
-    except ImportError:
-        dashboard = None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=dashboard,
-                           silence_logs=logging.ERROR)
+    # A free port for the scheduler's HTTP server (the dashboard when bokeh
+    # is installed): the default 8787 may be taken by another cluster.
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     return cluster, Client(cluster)
 
 

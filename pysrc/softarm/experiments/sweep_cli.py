@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import sys
 import time
 from pathlib import Path
@@ -80,6 +81,11 @@ class Progress:
         print(f"{text}, {eta_text}" if not final else text, file=self.stream, flush=True)
 
 
+def _terminate(signum, frame):
+    # SIGTERM (a batch system's time limit) stops the study like Ctrl-C: finished rows are kept.
+    raise KeyboardInterrupt
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run ``sweep.py`` with ``argv``; return the exit code."""
     from softarm.experiments.study import load_study
@@ -116,6 +122,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         except (OSError, TimeoutError, ValueError) as exc:
             return fail(PROG, f"cannot reach the Dask scheduler {args.scheduler}: {exc}")
     progress = None if args.json else Progress()
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         table = run_study(study, client=client, out_dir=out, workers=args.workers, serial=args.serial,
                           resume=args.resume, keep_timeseries=args.keep_timeseries, progress=progress,
@@ -130,6 +137,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return fail(PROG, f"interrupted: {saved} of {len(runs)} runs saved in {out / 'runs.csv'}; "
                     "--resume runs the rest", EXIT_INTERRUPTED)
     finally:
+        signal.signal(signal.SIGTERM, previous)
         if client is not None:
             client.close()
     report = table.report()

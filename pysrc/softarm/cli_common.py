@@ -1,25 +1,26 @@
-"""Command-line helpers shared by the scripts: one-line errors, exit codes, NAME=VALUE pairs."""
+"""Command-line helpers shared by the commands: one-line errors, NAME=VALUE pairs, typed values.
+
+The exit codes and the error model are :mod:`softarm.errors`'s; this module
+only turns them into what a terminal shows.
+"""
 
 import argparse
 import sys
 from typing import Dict, List, Optional, Sequence
 
-EXIT_OK = 0
-"""The run completed."""
-EXIT_RUN_FAILED = 1
-"""The run started but stopped early (plant or controller failure); results so far were written."""
-EXIT_USAGE = 2
-"""Bad command line, configuration or FMU; nothing was run."""
-EXIT_INTERRUPTED = 130
-"""Ctrl-C (SIGINT) stopped the run; results so far were written."""
-
-
-class UsageError(Exception):
-    """Bad input: printed as one line on stderr, exit code 2."""
+from softarm.errors import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RIG_FAULT, EXIT_RUN_FAILED, EXIT_USAGE,  # noqa: F401
+                            UsageError, exit_codes_epilog)
 
 
 class OneLineParser(argparse.ArgumentParser):
-    """ArgumentParser whose errors are one line on stderr (no usage dump), exit code 2."""
+    """ArgumentParser whose errors are one line on stderr (no usage dump), exit code 2.
+
+    ``exit_codes`` (the codes the command returns) become the epilog of ``--help``.
+    """
+
+    def __init__(self, *args, exit_codes: Sequence[int] = (EXIT_OK, EXIT_USAGE), **kwargs):
+        kwargs.setdefault("epilog", exit_codes_epilog(exit_codes))
+        super().__init__(*args, **kwargs)
 
     def error(self, message):  # noqa: D401 - argparse API
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see --help)\n")
@@ -42,12 +43,14 @@ def parse_pairs(pairs: Optional[Sequence[str]], what: str) -> Dict[str, str]:
         else:
             result[name] = value
     if problems:
-        raise UsageError("; ".join(problems))
+        raise UsageError(problems)
     return result
 
 
 def number_or_text(text: str):
-    """``"80"`` -> 80.0, ``"1,2,3"`` -> [1.0, 2.0, 3.0], anything else stays text."""
+    """``"80"`` -> 80.0, ``"1,2,3"`` -> [1.0, 2.0, 3.0], ``"true"``/``"false"`` -> bool, else text."""
+    if text.strip().lower() in ("true", "false"):
+        return text.strip().lower() == "true"
     try:
         return float(text)
     except ValueError:

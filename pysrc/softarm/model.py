@@ -23,6 +23,11 @@ from typing import Mapping, NamedTuple, Tuple
 
 import numpy as np
 
+VALID_Q_RANGE = (-1.2, 1.2)
+"""Angles [rad] where the model holds: the truncated series of ``M`` and ``G`` are within
+1e-4 of their closed forms up to about 1.2 rad (docs/model.md section 1), and the rig's
+default angle limits are the same. Runs that leave it are flagged."""
+
 #: Names of the plant FMU's parameters that make up a :class:`PlantParameters`,
 #: spelled as in the Modelica source (``k`` is the 6-vector ``k[1]..k[6]``).
 FMU_PARAMETER_NAMES = ("L", "m", "g", "D", "alpha", "A", "beta", "gamma", "n", "k",

@@ -116,8 +116,14 @@ def test_make_controller():
     assert (controller.dt, controller.Kc, controller.lam) == (2e-3, 40.0, 12.0)
     adaptive = make_controller("adaptive", NOMINAL, Gamma="experiment")
     assert adaptive.Gamma == EXPERIMENT_GAMMA
-    with pytest.raises(ValueError, match="unknown controller 'pid'; valid: adaptive, observer"):
+    with pytest.raises(ValueError, match="unknown controller 'pid'; valid: observer, adaptive"):
         make_controller("pid", NOMINAL)
+    # The registry's rig tuning (softarm.control.registry): paper experiment Gamma, F lowered to 5e-5.
+    rig = make_controller("adaptive", NOMINAL, dt=0.01, tuning="rig")
+    assert (rig.F, rig.lam_a, rig.Gamma) == (5e-5, 7.0, EXPERIMENT_GAMMA)
+    assert make_controller("adaptive", NOMINAL, tuning="rig", F=1e-4).F == 1e-4
+    with pytest.raises(ValueError, match="unknown tuning 'fast'"):
+        make_controller("adaptive", NOMINAL, tuning="fast")
     with pytest.raises(ValueError, match=r"takes gains \['Kc', 'lam', 'Lobs'\], not \['F'\]"):
         make_controller("observer", NOMINAL, F=1.0)
 

@@ -175,7 +175,8 @@ def test_restart_reproduces_and_close_removes_extraction(fmu_path):
 
 
 def test_fmi2_and_fmi3_give_the_same_closed_loop():
-    from softarm.experiments.scenario import Scenario, run_scenario
+    from softarm.experiments.runner import run_scenario
+    from softarm.experiments.scenario import Scenario
 
     results = [run_scenario(Scenario(controller="observer", reference="sine", duration=5.0,
                                      fmu=committed_fmu(v)))[0] for v in (2, 3)]

@@ -8,7 +8,8 @@ from scipy.integrate import solve_ivp
 
 import support.spec_reference as spec
 from softarm.paths import plant_fmu
-from softarm.experiments.scenario import Scenario, run_scenario
+from softarm.experiments.runner import run_scenario
+from softarm.experiments.scenario import Scenario
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -5,7 +5,8 @@ co-simulation and on the rig.
 - :class:`ObserverBasedController` — eq. (11) with the observer composed;
 - :class:`AdaptiveController` — the adaptive baseline, eqs. (33)-(36);
 - :func:`design_gains` / :func:`check_gains` — Proposition 2;
-- :func:`make_controller` — build one by name (``observer``, ``adaptive``).
+- :mod:`~softarm.control.registry` — the one registry of controller names,
+  labels and gain tunings; :func:`make_controller` builds one by name.
 """
 
 from softarm.control.adaptive import EXPERIMENT_GAMMA, GAMMA_PRESETS, SIMULATION_GAMMA, AdaptiveController
@@ -13,28 +14,7 @@ from softarm.control.base import Controller, Measurement, ReferenceSample
 from softarm.control.gains import GainCheck, check_gains, design_gains
 from softarm.control.observer import IIObserver
 from softarm.control.observer_based import PAPER_GAINS, ObserverBasedController
-
-#: Controller classes by name, for :func:`make_controller`.
-CONTROLLERS = {cls.name: cls for cls in (ObserverBasedController, AdaptiveController)}
-
-
-def make_controller(name: str, params=None, dt: float = 1e-3, **gains):
-    """Build a controller by name (``observer`` or ``adaptive``) with optional gains.
-
-    Raises ValueError for an unknown name or gain, listing the valid ones.
-    """
-    import inspect
-
-    if name not in CONTROLLERS:
-        raise ValueError(f"unknown controller {name!r}; valid: {', '.join(sorted(CONTROLLERS))}")
-    cls = CONTROLLERS[name]
-    accepted = [p for p in inspect.signature(cls.__init__).parameters
-                if p not in ("self", "params", "dt")]
-    unknown = sorted(set(gains) - set(accepted))
-    if unknown:
-        raise ValueError(f"controller {name!r} takes gains {accepted}, not {unknown}")
-    return cls(params, dt=dt, **gains)
-
+from softarm.control.registry import CONTROLLERS, make_controller
 
 __all__ = [
     "AdaptiveController", "CONTROLLERS", "Controller", "EXPERIMENT_GAMMA", "GAMMA_PRESETS",

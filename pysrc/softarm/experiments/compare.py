@@ -11,9 +11,12 @@ import sys
 from pathlib import Path
 from typing import Dict, Optional, Sequence
 
-from softarm.cli_common import EXIT_OK, EXIT_RUN_FAILED, OneLineParser, fail
+from softarm.cli_common import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, OneLineParser, fail
 from softarm.simulation.files import write_json
-from softarm.experiments.scenario import Scenario, ScenarioError, run_scenario
+from softarm.control.registry import CONTROLLERS
+from softarm.errors import ProblemsError
+from softarm.experiments.runner import run_scenario
+from softarm.experiments.scenario import Scenario
 
 PUBLISHED_TABLE_1 = {
     "adaptive": {"sim_step": 0.1226, "sim_sine": 0.0098, "exp_step": 0.1358, "exp_sine": 0.2030},
@@ -21,7 +24,8 @@ PUBLISHED_TABLE_1 = {
 }
 """Table 1 of the paper: RMSE [rad] (docs/model.md section 6); ``observer`` is the proposed controller (11)."""
 
-CONTROLLER_LABELS = {"observer": "proposed (11), observer-based", "adaptive": "adaptive baseline (33)"}
+CONTROLLER_LABELS = {name: entry.label for name, entry in CONTROLLERS.items()}
+"""Table and plot labels, from the controller registry."""
 
 
 def rmse_table(rmse: Dict[str, float], column: str) -> str:
@@ -87,9 +91,7 @@ def compare_controllers(out_dir=None, duration: float = 20.0, dt: float = 1e-3, 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """``scripts/compare_controllers.py``; returns the exit code."""
-    from softarm.plants.fmu import FmuError
-
-    parser = OneLineParser(prog="compare_controllers.py",
+    parser = OneLineParser(prog="softarm-compare", exit_codes=(EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, EXIT_INTERRUPTED),
                            description="Co-simulate the paper's sine (eq. 37) with the observer-based and the "
                                        "adaptive controller; print the RMSE table against Table 1 and save the plot.")
     parser.add_argument("--out", type=Path, default=Path("results") / "sine", metavar="DIR",
@@ -102,8 +104,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         summary = compare_controllers(args.out, duration=args.duration, dt=args.dt, fmu=args.fmu,
                                       plots=not args.no_plots)
-    except (ScenarioError, FmuError, FileNotFoundError, ValueError) as exc:
+    except ProblemsError as exc:
         return fail(parser.prog, exc)
+    except KeyboardInterrupt:
+        return fail(parser.prog, "interrupted; the finished runs' folders are complete", EXIT_INTERRUPTED)
     print(f"Sine of eq. (37), {args.duration:g} s, dt = {args.dt:g} s, paper gains:\n")
     print(summary["table"])
     print(f"\nresults: {args.out}" + ("" if args.no_plots else f" (plot: {args.out / 'comparison.png'})"))

@@ -1,4 +1,4 @@
-"""``scripts/cosimulate.py``: one scenario from the command line.
+"""``softarm-cosimulate`` (``scripts/cosimulate.py``): one scenario from the command line.
 
 The interface is relied on outside the project; keep it::
 
@@ -7,9 +7,9 @@ The interface is relied on outside the project; keep it::
                   [--plant NAME=VALUE ...] [--tip-load-g GRAMS] [--fmu PATH]
                   [--out DIR] [--json]
 
-Exit codes: 0 completed, 1 stopped early by the plant or controller (results
-so far written), 2 bad input (nothing run), 130 Ctrl-C (results so far
-written).
+Exit codes (:mod:`softarm.errors`): 0 completed, 1 stopped early by the plant
+or controller (results so far written), 2 bad input (nothing run), 130
+Ctrl-C or SIGTERM (results so far written).
 """
 
 import json
@@ -17,23 +17,27 @@ import sys
 from pathlib import Path
 from typing import Optional, Sequence
 
-from softarm.cli_common import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, OneLineParser,
-                                UsageError, fail, number_or_text, parse_pairs)
-from softarm.simulation.loop import INTERRUPTED
+from softarm.cli_common import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, OneLineParser, fail,
+                                number_or_text, parse_pairs)
+from softarm.errors import ProblemsError
+from softarm.experiments.scenario import REFERENCE_NAMES, Scenario, controller_names
 from softarm.simulation.files import finite_or_none
-from softarm.experiments.scenario import CONTROLLER_NAMES, REFERENCE_NAMES, Scenario, ScenarioError, run_scenario
+from softarm.simulation.loop import INTERRUPTED
 
-PROG = "cosimulate.py"
+__all__ = ["build_parser", "main", "summary"]
 
 
-def build_parser() -> OneLineParser:
-    """The argument parser of ``cosimulate.py``."""
+def build_parser(prog: str = "softarm-cosimulate") -> OneLineParser:
+    """The argument parser of ``softarm-cosimulate``."""
+    from softarm.control.registry import CONTROLLERS
+
     parser = OneLineParser(
-        prog=PROG,
+        prog=prog,
         description="Co-simulate one closed-loop scenario against the plant FMU and write "
-                    "the result folder (timeseries.csv, metadata.json, plots/).")
-    parser.add_argument("--controller", required=True, choices=CONTROLLER_NAMES,
-                        help="observer: eq. (11) with the I&I observer; adaptive: eqs. (33)-(36)")
+                    "the result folder (timeseries.csv, metadata.json, plots/).",
+        exit_codes=(EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, EXIT_INTERRUPTED))
+    parser.add_argument("--controller", required=True, choices=controller_names(),
+                        help="; ".join(f"{name}: {entry.help}" for name, entry in CONTROLLERS.items()))
     parser.add_argument("--reference", required=True, choices=REFERENCE_NAMES,
                         help="sine: amplitude*sin(frequency*t), eq. (37) by default; step: amplitude from t = 0")
     parser.add_argument("--amplitude", type=float, default=0.5, metavar="RAD",
@@ -58,59 +62,83 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--fmu", type=Path, default=None, metavar="PATH",
                         help="plant FMU (default: the committed FMI 2.0 plant)")
     parser.add_argument("--out", type=Path, default=None, metavar="DIR",
-                        help="result folder (default results/<controller>-<reference>)")
+                        help="result folder (default results/<controller>-<reference>); outputs of an "
+                             "earlier run in it are replaced")
+    parser.add_argument("--record-every", type=int, default=1, metavar="N",
+                        help="record one communication step in N (default 1): long runs stay small "
+                             "in memory and on disk")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG/PDF plots")
     parser.add_argument("--json", action="store_true", help="print one JSON summary object on stdout")
     return parser
 
 
-def summary(result, scenario: Scenario, files: dict) -> dict:
+def summary(outcome, scenario: Scenario) -> dict:
     """The JSON summary printed by ``--json``."""
+    result = outcome.result
     m = result.metrics
     return {"controller": scenario.controller, "reference": scenario.reference,
             "rmse": m.rmse, "iae": m.iae, "max_abs_error": m.max_abs_error,
             "settling_time": m.settling_time, "steps": result.steps, "samples": m.samples,
             "wall_time_s": result.wall_time_s, "stop_reason": result.stop_reason,
-            "fault_time": result.fault_time, "message": result.message,
+            "fault_time": result.fault_time, "message": outcome.message,
             "plant": scenario.plant, "tip_load_g": scenario.tip_load_g,
-            "tip_load_direction": scenario.tip_load_direction,
-            "files": {k: str(v) for k, v in files.items()}}
+            "tip_load_direction": scenario.tip_load_direction, "warnings": outcome.warnings,
+            "files": {k: str(v) for k, v in outcome.files.items()}}
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Run ``cosimulate.py`` with ``argv``; return the exit code."""
-    from softarm.plants.fmu import FmuError
+    """Run ``softarm-cosimulate`` with ``argv``; return the exit code."""
+    from softarm.experiments.runner import run_scenario_outcome
 
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    prog = parser.prog
     try:
         scenario = Scenario(
             controller=args.controller, reference=args.reference, amplitude=args.amplitude,
             frequency=args.frequency, duration=args.duration, dt=args.dt, comm_step=args.comm_step,
-            plant=parse_pairs(args.plant, "--plant pair"),
+            plant={k: number_or_text(v) for k, v in parse_pairs(args.plant, "--plant pair").items()},
             gains={k: number_or_text(v) for k, v in parse_pairs(args.gain, "--gain pair").items()},
-            tip_load_g=args.tip_load_g, tip_load_direction=args.tip_load_direction, fmu=args.fmu)
+            tip_load_g=args.tip_load_g, tip_load_direction=args.tip_load_direction, fmu=args.fmu,
+            record_every=args.record_every)
         out = args.out if args.out is not None else Path("results") / f"{args.controller}-{args.reference}"
-        result, _, files = run_scenario(scenario, out_dir=out, plots=not args.no_plots)
-    except (UsageError, ScenarioError, FmuError, FileNotFoundError) as exc:
-        return fail(PROG, exc)
-    except ValueError as exc:  # e.g. an FMU without the plant's parameters
-        return fail(PROG, exc)
+        outcome = run_scenario_outcome(scenario, out_dir=out, plots=not args.no_plots,
+                                       report=_reporter(scenario))
+    except ProblemsError as exc:
+        return fail(prog, exc)
     except KeyboardInterrupt:
-        # Outside the loop (loading, or writing the files): every file is
-        # written atomically, so each one is either complete or absent.
-        return fail(PROG, "interrupted outside the simulation loop; result files are complete or absent",
-                    EXIT_INTERRUPTED)
+        # Before the loop started, or between its end and the saving.
+        return fail(prog, "interrupted before the run started; nothing was run", EXIT_INTERRUPTED)
+    for note in outcome.warnings:
+        print(f"{prog}: warning: {note}", file=sys.stderr)
+    result = outcome.result
     if args.json:
-        print(json.dumps(finite_or_none(summary(result, scenario, files)), allow_nan=False, default=str))
-    if result.completed:
+        print(json.dumps(finite_or_none(summary(outcome, scenario)), allow_nan=False, default=str))
+    if result.completed and not outcome.save_interrupted:
         if not args.json:
             m = result.metrics
             print(f"{scenario.controller} / {scenario.reference}: RMSE {m.rmse:.6g} rad, "
                   f"IAE {m.iae:.6g} rad s, max |e| {m.max_abs_error:.6g} rad, "
                   f"{result.steps} steps in {result.wall_time_s:.3f} s; results in {out}")
         return EXIT_OK
-    code = EXIT_INTERRUPTED if result.stop_reason == INTERRUPTED else EXIT_RUN_FAILED
-    return fail(PROG, f"{result.message}; results so far written to {out}", code)
+    interrupted = result.stop_reason == INTERRUPTED or outcome.save_interrupted
+    code = EXIT_INTERRUPTED if interrupted else EXIT_RUN_FAILED
+    where = ("; kept " + ", ".join(str(p) for p in outcome.files.values())) if outcome.save_interrupted \
+        else f"; results so far written to {out}"
+    return fail(prog, f"{result.message}{where}", code)
+
+
+def _reporter(scenario: Scenario):
+    """Cost and progress lines on stderr for long runs; the interrupt notice for every run."""
+    from softarm.experiments.runner import PROGRESS_AFTER_S, STEPS_PER_SECOND
+
+    long_run = scenario.steps / STEPS_PER_SECOND > PROGRESS_AFTER_S
+
+    def report(line: str) -> None:
+        if long_run or line.startswith("interrupted"):
+            print(line, file=sys.stderr, flush=True)
+
+    return report
 
 
 if __name__ == "__main__":

@@ -38,9 +38,10 @@ import time
 from pathlib import Path
 from typing import List, Optional, Sequence
 
-from softarm.rig.safety import EXIT_INTERRUPTED, EXIT_OK, EXIT_RIG_FAULT, EXIT_USAGE
+from softarm.control.registry import CONTROLLERS
+from softarm.errors import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RIG_FAULT, EXIT_RUN_FAILED, EXIT_USAGE,
+                            exit_codes_epilog)
 
-CONTROLLERS = ("observer", "adaptive")
 REFERENCES = ("sine", "step")
 EMULATOR_PORT_PLACEHOLDER = "emulator://pending"
 """Stands in for the ports while the configuration is checked in ``--emulator`` mode."""
@@ -53,14 +54,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run the tracking experiment on the rig (or its emulator) with the same "
                     "controllers, loop, metrics and plots as co-simulation. The chambers are "
                     "vented on every exit and on any fault.",
-        epilog="Exit codes: 0 completed, 2 bad usage or configuration (no port opened), "
-               "3 rig fault (chambers vented), 130 interrupted by SIGINT/SIGTERM (chambers vented).")
+        epilog=exit_codes_epilog((EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, EXIT_RIG_FAULT, EXIT_INTERRUPTED)))
     parser.add_argument("--pressure-port", metavar="P",
                         help="pyserial URL of the pressure controller (overrides ports.pressure_port)")
     parser.add_argument("--tracker-port", metavar="T",
                         help="pyserial URL of the NDI Aurora (overrides ports.tracker_port)")
-    parser.add_argument("--controller", required=True, choices=CONTROLLERS,
-                        help="observer: observer-based controller, eq. (11); adaptive: eqs. (33)-(36)")
+    parser.add_argument("--controller", required=True, choices=tuple(CONTROLLERS),
+                        help="; ".join(f"{name}: {entry.help}" for name, entry in CONTROLLERS.items()))
     parser.add_argument("--reference", required=True, choices=REFERENCES,
                         help="sine: 0.5 sin(t), eq. (37); step: 0.5 rad at t = 0")
     parser.add_argument("--config", metavar="RIG_TOML", help="rig configuration (TOML)")
@@ -172,26 +172,15 @@ def _finite_or_none(value):
 
 
 def build_controller(name: str, config):
-    """The co-simulation controller class ``name`` with ``dt`` = the control period.
+    """The registered controller ``name`` with ``dt`` = the control period.
 
-    Both use the nominal plant parameters (from the committed FMU) and the
-    gains of the configuration's ``[controller]`` section: the paper's gains
-    by default, with the adaptive controller on the paper's experiment tuning
-    of ``Gamma`` (docs/model.md section 4) and a lower ``F`` (see ``ControllerConfig``).
+    It uses the nominal plant parameters (from the committed FMU) and the
+    gains of the configuration's ``[controller]`` section, whose defaults
+    are the registry's ``"rig"`` tuning (:mod:`softarm.control.registry`).
     """
-    dt = config.control_period
-    gains = config.controller
-    if name == "observer":
-        from softarm.control.observer_based import ObserverBasedController
+    from softarm.control.registry import make_controller
 
-        return ObserverBasedController(dt=dt, Kc=gains.observer_Kc, lam=gains.observer_lambda,
-                                       Lobs=gains.observer_Lobs)
-    if name == "adaptive":
-        from softarm.control.adaptive import AdaptiveController
-
-        return AdaptiveController(dt=dt, F=gains.adaptive_F, lam_a=gains.adaptive_lambda,
-                                  Gamma=gains.adaptive_gamma)
-    raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
+    return make_controller(name, None, dt=config.control_period, **config.controller.gains(name))
 
 
 def build_reference(name: str):
@@ -342,10 +331,11 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
     duration : float
         Run length [s].
     out_dir : Path
-        Result folder: ``live.csv`` streamed during the run (flushed at least
-        every 0.1 s; removed once ``timeseries.csv`` is written), then
-        ``timeseries.csv``, ``metadata.json``, ``plots/``, and with the
-        emulator its event log ``emulator_events.jsonl``.
+        Result folder (outputs of an earlier run removed): ``live.csv``
+        streamed during the run (flushed at least every 0.1 s), moved into
+        place as ``timeseries.csv`` when the run ends; ``metadata.json``
+        (written first, then completed), ``plots/``, and with the emulator its
+        event log ``emulator_events.jsonl``.
     emulator : bool
         Start the rig emulator as a subprocess and use its ports.
     emulator_args : sequence of str
@@ -358,17 +348,14 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
     HilOutcome
     """
     from softarm.emulator.process import EmulatorProcess
-    from softarm.simulation.live_recorder import LiveRecorder
+    from softarm.experiments import runner
     from softarm.rig.plant import RigPlant
     from softarm.rig.realtime import current_policy, frozen_heap
     from softarm.rig.safety import SignalGuard
-    from softarm.simulation.loop import run_loop
+    from softarm.simulation.live_recorder import LiveRecorder
     from softarm.simulation.recorder import BASE_COLUMNS
-    from softarm.simulation.results import run_metadata, write_results
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    live = out_dir / "live.csv"
+    out_dir = runner.prepare_output(out_dir)
     extra = {"out_dir": str(out_dir), "rig_config": config.to_dict(), "reference_name": reference_name,
              "mode": "emulator" if emulator else "rig", "scheduling_policy": current_policy()}
     with SignalGuard() as guard:
@@ -376,7 +363,6 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
         try:
             if emulator:
                 events = out_dir / "emulator_events.jsonl"
-                events.unlink(missing_ok=True)
                 args = list(emulator_args) + ["--events", str(events)]
                 if config_path:
                     args += ["--config", str(config_path)]
@@ -387,28 +373,30 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
                                        "events": events.name},
                              rig_config=config.to_dict())
             plant = RigPlant(config, guard=guard)
-            recorder = LiveRecorder(BASE_COLUMNS + plant.extra_columns, stream_path=live)
-            with frozen_heap():
-                result = run_loop(plant, controller, reference, duration, recorder=recorder)
-            if process is not None and not result.completed:
-                # The emulated rig outlives the host, as the real one does: give its
-                # watchdog the time to act (and log it) when the host could not vent.
-                time.sleep(config.limits.watchdog_timeout + 2 * config.control_period)
+            recorder = LiveRecorder(BASE_COLUMNS + plant.extra_columns, stream_path=out_dir / "live.csv")
+
+            def after(result) -> dict:
+                if process is not None and not result.completed:
+                    # The emulated rig outlives the host, as the real one does: give its
+                    # watchdog the time to act (and log it) when the host could not vent.
+                    time.sleep(config.limits.watchdog_timeout + 2 * config.control_period)
+                return {"pacing": plant.pacing_stats().as_dict() if plant.pacer.started else {},
+                        "rest_pose": plant.rest_pose, "pressure_ack_waits": plant.link.wait_stats(),
+                        "exit_code": exit_code_of(result),
+                        "plant": {"class": "softarm.rig.plant.RigPlant", "step_size": plant.step_size,
+                                  "extra_columns": list(plant.extra_columns),
+                                  "tracker_backend": getattr(plant.tracker, "backend_name", ""),
+                                  "tracker_firmware": getattr(plant.tracker, "firmware", "")}}
+
+            title = f"HIL ({extra['mode']}): {getattr(controller, 'name', type(controller).__name__)} " \
+                    f"controller, {reference_name} reference"
+            outcome = runner.run_experiment(
+                plant, controller, reference, duration, out_dir=out_dir, plots=plots, recorder=recorder,
+                metadata=extra, metadata_after=after, title=title, loop_context=frozen_heap,
+                sigterm_as_interrupt=False, report=lambda line: None, clean_output=False)
         finally:
             if process is not None:
                 process.stop()
-    pacing = plant.pacing_stats().as_dict() if plant.pacer.started else {}
-    extra.update(pacing=pacing, rest_pose=plant.rest_pose,
-                 pressure_ack_waits=plant.link.wait_stats(),
-                 exit_code=exit_code_of(result))
-    meta = run_metadata(result, plant=None, controller=controller, reference=reference,
-                        duration=duration, extra=extra)
-    meta["plant"] = {"class": "softarm.rig.plant.RigPlant", "step_size": plant.step_size,
-                     "extra_columns": list(plant.extra_columns),
-                     "tracker_backend": getattr(plant.tracker, "backend_name", ""),
-                     "tracker_firmware": getattr(plant.tracker, "firmware", "")}
-    title = f"HIL ({extra['mode']}): {getattr(controller, 'name', type(controller).__name__)} " \
-            f"controller, {reference_name} reference, RMSE {result.metrics.rmse:.4g} rad"
-    files = write_results(out_dir, result, meta, plots=plots, title=title)
-    live.unlink(missing_ok=True)
-    return HilOutcome(result, pacing, meta, {k: str(v) for k, v in files.items()}, exit_code_of(result))
+    result = outcome.result
+    files = {k: str(v) for k, v in outcome.files.items()}
+    return HilOutcome(result, outcome.metadata.get("pacing", {}), outcome.metadata, files, exit_code_of(result))

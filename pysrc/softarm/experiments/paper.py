@@ -28,13 +28,16 @@ from typing import Dict, Optional, Sequence
 
 import numpy as np
 
-from softarm.cli_common import EXIT_OK, EXIT_RUN_FAILED, OneLineParser, fail
+from softarm.cli_common import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, OneLineParser, fail
 from softarm.plants.fmu import TIP_LOAD_DIRECTIONS
 from softarm.experiments.compare import CONTROLLER_LABELS, PUBLISHED_TABLE_1
 from softarm.simulation.files import atomic_write, write_json
-from softarm.experiments.scenario import Scenario, ScenarioError, run_scenario
+from softarm.errors import ProblemsError
+from softarm.experiments.runner import run_scenario
+from softarm.experiments.scenario import Scenario
 
 CONTROLLERS = ("observer", "adaptive")
+"""The two controllers the paper compares."""
 DELTAS = (0.5, 0.75, 1.0, 1.25, 1.5)
 PLANT_N = (1.0, 2.0, 3.0, 4.0)
 TIP_LOADS_G = (0.0, 5.0, 10.0, 20.0)
@@ -227,9 +230,7 @@ def _all_rows(summary: dict):
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """``scripts/reproduce_paper.py``; returns the exit code."""
-    from softarm.plants.fmu import FmuError
-
-    parser = OneLineParser(prog="reproduce_paper.py",
+    parser = OneLineParser(prog="softarm-paper", exit_codes=(EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, EXIT_INTERRUPTED),
                            description="Reproduce the paper's simulations (Table 1, Figs. 3-5) and the tip-load "
                                        "cases in co-simulation; write a results folder with plots and summary.md.")
     parser.add_argument("--out", type=Path, default=Path("results") / "paper", metavar="DIR",
@@ -246,8 +247,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         summary = reproduce(args.out, duration=args.duration, quick=args.quick, fmu=args.fmu,
                             plots=not args.no_plots,
                             log=(lambda *_: None) if args.quiet else (lambda m: print(m, file=sys.stderr)))
-    except (ScenarioError, FmuError, FileNotFoundError, ValueError) as exc:
+    except ProblemsError as exc:
         return fail(parser.prog, exc)
+    except KeyboardInterrupt:
+        return fail(parser.prog, "interrupted; the finished runs' folders are complete", EXIT_INTERRUPTED)
     print(summary["markdown"])
     failed = [k for k, v in _all_rows(summary) if v["stop_reason"] != "completed"]
     return EXIT_RUN_FAILED if failed else EXIT_OK

@@ -5,6 +5,13 @@ documents every key), applies command-line overrides, validates everything
 and returns a frozen :class:`RigConfig`; on any problem it raises
 :class:`ConfigError` listing all of them, each with its location
 (``"limits.p_max"``) and what to fix. Nothing here touches a port.
+
+Every key's default, unit, bounds and choices are declared once, on its
+dataclass field (:func:`softarm.schema.setting`), and checked by
+:mod:`softarm.schema`; the relations between keys are checked in
+:func:`_check_consistency`. The adapters take the validated sections as
+they are. Controller gains default to the registry's ``"rig"`` tuning
+(:mod:`softarm.control.registry`).
 """
 
 from __future__ import annotations
@@ -13,46 +20,48 @@ import copy
 import dataclasses
 import difflib
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
+
+from softarm.control.registry import CONTROLLERS
+from softarm.errors import Problem, ProblemsError
+from softarm.rig.protocols.ndi import BAUD_CODES
+from softarm.schema import check_section, setting
+from softarm.tomlcompat import tomllib
 
 P_MAX_HARDWARE = 2.5
 """Rating of the regulators and chambers [bar]; no configuration may exceed it."""
 
+ConfigProblem = Problem
+"""One thing wrong with the configuration (a :class:`softarm.errors.Problem`)."""
 
-class ConfigProblem(NamedTuple):
-    """One thing wrong with the configuration."""
-
-    location: str
-    """Dotted key, e.g. ``"limits.p_max"`` (a section name for a whole section)."""
-    message: str
-    """What is wrong and what to write instead."""
-
-    def __str__(self) -> str:
-        return f"{self.location}: {self.message}"
+_PORT_HINT = "a pyserial URL such as /dev/ttyACM0 or socket://host:port"
+_RIG_OBSERVER = CONTROLLERS["observer"].gains("rig")
+_RIG_ADAPTIVE = CONTROLLERS["adaptive"].gains("rig")
 
 
-class ConfigError(ValueError):
+class ConfigError(ProblemsError):
     """The configuration has problems; ``problems`` lists every one of them."""
 
-    def __init__(self, problems: List[ConfigProblem], source: str = "rig configuration"):
-        self.problems = list(problems)
-        lines = "\n".join(f"  - {p}" for p in self.problems)
-        super().__init__(f"{source} has {len(self.problems)} problem(s):\n{lines}")
+    def __init__(self, problems: List[Problem], source: str = "rig configuration"):
+        super().__init__(problems, source)
 
 
 @dataclass(frozen=True)
 class PortsConfig:
     """Serial ports, as pyserial URLs (``/dev/ttyACM0``, ``socket://h:p``, ``loop://``)."""
 
-    pressure_port: str
-    tracker_port: str
-    pressure_baud: int = 115200
-    tracker_baud: int = 115200
+    pressure_port: str = setting(nonempty=True, hint=_PORT_HINT)
+    """The pressure controller's port (required)."""
+    tracker_port: str = setting(nonempty=True, hint=_PORT_HINT)
+    """The NDI Aurora's port (required)."""
+    pressure_baud: int = setting(115200, ge=1200, le=4_000_000)
+    """Baud rate of the pressure controller's serial link."""
+    tracker_baud: int = setting(115200, choices=tuple(sorted(BAUD_CODES.values())),
+                                hint="the rates the NDI COMM command can set")
     """Baud rate the tracker is switched to after the 9600-baud reset (NDI COMM)."""
-    pressure_ack_mode: str = "pipelined"
+    pressure_ack_mode: str = setting("pipelined", choices=("sync", "pipelined"))
     """``"sync"``: each setpoint waits for its ACK; ``"pipelined"``: the ACK of
     one setpoint is checked when the next is sent (no waiting in the loop)."""
 
@@ -61,17 +70,19 @@ class PortsConfig:
 class CalibrationConfig:
     """Moment-to-pressure calibration and the bending plane."""
 
-    moment_gain: float = 2.0e-3
+    moment_gain: float = setting(2.0e-3, unit="N m/bar", gt=0.0, le=1.0)
     """Bending moment per bar of effective chamber pressure [N m/bar]."""
-    offsets: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+    offsets: Tuple[float, float, float] = setting((0.0, 0.0, 0.0), unit="bar", ge=0.0, lt=P_MAX_HARDWARE,
+                                                  length=3)
     """Per-chamber pressure that produces no moment yet (dead band) [bar]."""
-    plane_angle_deg: float = 0.0
+    plane_angle_deg: float = setting(0.0, unit="deg", ge=-360.0, le=360.0)
     """Bending plane angle phi, from chamber 1 towards chamber 2 [deg]."""
-    chamber_angles_deg: Tuple[float, float, float] = (0.0, 120.0, 240.0)
+    chamber_angles_deg: Tuple[float, float, float] = setting((0.0, 120.0, 240.0), unit="deg", ge=-360.0,
+                                                             lt=360.0, length=3)
     """Directions in which each chamber bends the arm [deg]."""
-    rest_pose_samples: int = 40
+    rest_pose_samples: int = setting(40, ge=1, le=10_000)
     """Tracker frames averaged to capture the rest pose at start-up."""
-    rest_pose_max_spread: float = 0.02
+    rest_pose_max_spread: float = setting(0.02, unit="rad", gt=0.0, le=0.5)
     """Largest angular spread of those frames accepted as 'at rest' [rad]."""
 
 
@@ -79,21 +90,22 @@ class CalibrationConfig:
 class LimitsConfig:
     """Safety limits; exceeding any of them is a fault that vents the chambers."""
 
-    p_max: float = 2.0
+    p_max: float = setting(2.0, unit="bar", gt=0.0, le=P_MAX_HARDWARE,
+                           hint=f"the regulators and chambers are rated {P_MAX_HARDWARE:g} bar")
     """Highest pressure ever commanded [bar], at most 2.5."""
-    slew_rate: float = 20.0
+    slew_rate: float = setting(20.0, unit="bar/s", gt=0.0, le=1000.0)
     """Largest pressure change per chamber [bar/s]."""
-    angle_min: float = -1.2
+    angle_min: float = setting(-1.2, unit="rad", ge=-math.pi, le=math.pi)
     """Lowest acceptable tip angle [rad]."""
-    angle_max: float = 1.2
+    angle_max: float = setting(1.2, unit="rad", ge=-math.pi, le=math.pi)
     """Highest acceptable tip angle [rad]."""
-    max_stale_frames: int = 3
+    max_stale_frames: int = setting(3, ge=0, le=1000)
     """Tracker frames in a row that may be missing or repeated before a fault."""
-    heartbeat_period: float = 0.02
+    heartbeat_period: float = setting(0.02, unit="s", gt=0.0, le=1.0)
     """Host heartbeat period when no setpoint is sent [s]."""
-    watchdog_timeout: float = 0.1
+    watchdog_timeout: float = setting(0.1, unit="s", gt=0.0, le=5.0)
     """Device vents when it hears nothing valid for this long [s]."""
-    ack_timeout: float = 0.02
+    ack_timeout: float = setting(0.02, unit="s", gt=0.0, le=1.0)
     """How long the host waits for the device's acknowledgement [s]; with
     ``ports.pressure_ack_mode = "sync"`` it must be below the control period."""
 
@@ -102,9 +114,9 @@ class LimitsConfig:
 class RatesConfig:
     """Loop rates."""
 
-    control_hz: float = 100.0
+    control_hz: float = setting(100.0, unit="Hz", ge=1.0, le=2000.0)
     """Control loop rate [Hz]."""
-    tracker_hz: float = 40.0
+    tracker_hz: float = setting(40.0, unit="Hz", ge=1.0, le=1000.0)
     """Tracker frame rate [Hz] (the Aurora runs at 40 Hz)."""
 
 
@@ -112,15 +124,15 @@ class RatesConfig:
 class FilterConfig:
     """Velocity estimator from the tracker angle (see ``softarm.rig.velocity``)."""
 
-    kind: str = "alpha_beta"
+    kind: str = setting("alpha_beta", choices=("alpha_beta", "kalman"))
     """``"alpha_beta"`` or ``"kalman"``."""
-    alpha: float = 0.5
+    alpha: float = setting(0.5, gt=0.0, le=1.0)
     """Alpha-beta position gain per tracker frame (0 < alpha <= 1)."""
-    beta: float = 0.1
+    beta: float = setting(0.1, gt=0.0, le=2.0)
     """Alpha-beta velocity gain per tracker frame (0 < beta <= 2)."""
-    accel_noise: float = 50.0
+    accel_noise: float = setting(50.0, unit="rad^2/s^3", gt=0.0)
     """Kalman: white-acceleration spectral density [rad^2/s^3]."""
-    measurement_noise: float = 0.035
+    measurement_noise: float = setting(0.035, unit="rad", gt=0.0)
     """Kalman: standard deviation of one angle frame [rad]."""
 
 
@@ -128,47 +140,57 @@ class FilterConfig:
 class TrackerConfig:
     """NDI Aurora options."""
 
-    backend: str = "auto"
+    backend: str = setting("auto", choices=("auto", "ndicapi", "pyserial"))
     """``"ndicapi"`` (NDI's own C library, for device paths), ``"pyserial"``
     (the project's NDI subset, any pyserial URL) or ``"auto"``: ndicapi for a
     device path when it is installed, pyserial otherwise."""
-    port_handle: int = 0
+    port_handle: int = setting(0, ge=0, le=255)
     """Port handle to use; 0 takes the first enabled one."""
-    rom_path: str = ""
+    rom_path: str = setting("")
     """SROM file for a passive tool; empty for wired Aurora sensors."""
 
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Gains of the controllers on the rig (the co-simulation classes, unchanged)."""
+    """Gains of the controllers on the rig (the co-simulation classes, unchanged).
 
-    observer_Kc: float = 80.0
+    The defaults are the registry's ``"rig"`` tuning
+    (:mod:`softarm.control.registry`, which says why the adaptive ``F`` is
+    lower than in simulation).
+    """
+
+    observer_Kc: float = setting(_RIG_OBSERVER["Kc"], unit="1/s", gt=0.0)
     """Observer-based controller (eq. 11): tracking gain Kc [1/s] (paper: 80)."""
-    observer_lambda: float = 12.0
+    observer_lambda: float = setting(_RIG_OBSERVER["lam"], unit="1/s", gt=0.0)
     """Observer-based controller: sliding-surface slope lambda [1/s] (paper: 12)."""
-    observer_Lobs: float = 3000.0
+    observer_Lobs: float = setting(_RIG_OBSERVER["Lobs"], gt=0.0)
     """I&I observer gain Lobs (paper: 3000)."""
-    adaptive_F: float = 5e-5
-    """Adaptive controller (eq. 33): feedback gain F [N m s/rad]. The paper's
-    simulation value 1.5e-4 gives F/M ~ 160 1/s, too fast for 40 Hz tracker
-    frames and the velocity estimator's lag: the loop goes unstable on the
-    emulated rig chain, while 5e-5 tracks (see docs/hil.md)."""
-    adaptive_lambda: float = 7.0
+    adaptive_F: float = setting(_RIG_ADAPTIVE["F"], unit="N m s/rad", gt=0.0)
+    """Adaptive controller (eq. 33): feedback gain F [N m s/rad]."""
+    adaptive_lambda: float = setting(_RIG_ADAPTIVE["lam_a"], unit="1/s", gt=0.0)
     """Adaptive controller: lambda_a [1/s] (paper: 7)."""
-    adaptive_gamma: str = "experiment"
+    adaptive_gamma: str = setting(_RIG_ADAPTIVE["Gamma"], choices=("experiment", "simulation"))
     """Adaptation gain preset: ``"experiment"`` = diag(10000, 1000, 100, 10, 10, 10)
     (the paper's rig tuning) or ``"simulation"`` = 200 I."""
+
+    def gains(self, name: str) -> Dict[str, Any]:
+        """Keyword gains of controller ``name`` (``"observer"`` or ``"adaptive"``)."""
+        if name == "observer":
+            return dict(Kc=self.observer_Kc, lam=self.observer_lambda, Lobs=self.observer_Lobs)
+        if name == "adaptive":
+            return dict(F=self.adaptive_F, lam_a=self.adaptive_lambda, Gamma=self.adaptive_gamma)
+        return CONTROLLERS[name].gains("rig") if name in CONTROLLERS else {}
 
 
 @dataclass(frozen=True)
 class EmulatorConfig:
     """Rig emulator options (ignored on the real rig)."""
 
-    noise_rad: float = 0.035
+    noise_rad: float = setting(0.035, unit="rad", ge=0.0, le=1.0)
     """Standard deviation of the emulated tracker angle noise [rad]."""
-    seed: int = 0
+    seed: int = setting(0, ge=0)
     """Random seed of that noise."""
-    fmi_version: int = 2
+    fmi_version: int = setting(2, ge=2, le=3)
     """Which committed plant FMU to run (2 or 3)."""
 
 
@@ -205,242 +227,81 @@ _SECTIONS = {
     "controller": ControllerConfig,
     "emulator": EmulatorConfig,
 }
-_REQUIRED = {("ports", "pressure_port"), ("ports", "tracker_port")}
 
 
-class _Checker:
-    """Collects problems while reading typed values out of the raw data."""
-
-    def __init__(self) -> None:
-        self.problems: List[ConfigProblem] = []
-
-    def add(self, location: str, message: str) -> None:
-        self.problems.append(ConfigProblem(location, message))
-
-    def number(self, loc: str, value: Any, lo: float = -math.inf, hi: float = math.inf,
-               lo_open: bool = False, hi_open: bool = False, unit: str = "") -> Optional[float]:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.add(loc, f"must be a number{_unit(unit)}, not {value!r}")
-            return None
-        value = float(value)
-        if not math.isfinite(value):
-            self.add(loc, f"must be finite, not {value!r}")
-            return None
-        below = value <= lo if lo_open else value < lo
-        above = value >= hi if hi_open else value > hi
-        if (below or above) and math.isinf(hi):
-            self.add(loc, f"must be {'>' if lo_open else '>='} {_fmt(lo)}{_unit(unit)}, not {_fmt(value)}")
-            return None
-        if below or above:
-            left = "(" if lo_open else "["
-            right = ")" if hi_open else "]"
-            self.add(loc, f"must be in {left}{_fmt(lo)}, {_fmt(hi)}{right}{_unit(unit)}, not {_fmt(value)}")
-            return None
-        return value
-
-    def integer(self, loc: str, value: Any, lo: int, hi: Optional[int] = None) -> Optional[int]:
-        if isinstance(value, bool) or not isinstance(value, int):
-            self.add(loc, f"must be an integer, not {value!r}")
-            return None
-        if value < lo or (hi is not None and value > hi):
-            span = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
-            self.add(loc, f"must be {span}, not {value}")
-            return None
-        return value
-
-    def text(self, loc: str, value: Any, choices: Optional[Tuple[str, ...]] = None,
-             allow_empty: bool = True) -> Optional[str]:
-        if not isinstance(value, str):
-            self.add(loc, f"must be a string, not {value!r}")
-            return None
-        if not allow_empty and not value.strip():
-            self.add(loc, "must not be empty (a pyserial URL such as /dev/ttyACM0 or socket://host:port)")
-            return None
-        if choices is not None and value not in choices:
-            self.add(loc, f"must be one of {', '.join(repr(c) for c in choices)}, not {value!r}")
-            return None
-        return value
-
-    def triple(self, loc: str, value: Any, lo: float, hi: float, unit: str) -> Optional[Tuple[float, ...]]:
-        if not isinstance(value, (list, tuple)) or len(value) != 3:
-            self.add(loc, f"must be a list of 3 numbers (one per chamber){_unit(unit)}, not {value!r}")
-            return None
-        items = [self.number(f"{loc}[{i}]", v, lo, hi, hi_open=True, unit=unit) for i, v in enumerate(value)]
-        return None if any(v is None for v in items) else tuple(items)
+def _check_sections(data: Mapping[str, Any]) -> Tuple[Dict[str, Dict[str, Any]], List[Problem]]:
+    """Typed values per section (None where a value is bad) and every problem of single keys."""
+    problems: List[Problem] = []
+    if not isinstance(data, Mapping):
+        problems.append(Problem("<root>", f"must be a table of sections, not {type(data).__name__}"))
+        data = {}
+    for section in data:
+        if section not in _SECTIONS:
+            close = difflib.get_close_matches(str(section), _SECTIONS, n=1)
+            hint = f"did you mean [{close[0]}]? " if close else ""
+            problems.append(Problem(str(section), f"unknown section; {hint}known sections: {', '.join(_SECTIONS)}"))
+    values = {}
+    for name, cls in _SECTIONS.items():
+        raw = data.get(name, {})
+        if not isinstance(raw, Mapping):
+            problems.append(Problem(name, f"must be a table ([{name}]), not {raw!r}"))
+            raw = {}
+        values[name], found = check_section(cls, raw, prefix=name)
+        problems += found
+    return values, problems
 
 
 def _fmt(value: float) -> str:
     return f"{value:g}"
 
 
-def _unit(unit: str) -> str:
-    return f" [{unit}]" if unit else ""
-
-
-def _merge_defaults(data: Mapping[str, Any], check: _Checker) -> Dict[str, Dict[str, Any]]:
-    """Defaults overlaid with ``data``; unknown sections and keys are reported."""
-    merged: Dict[str, Dict[str, Any]] = {}
-    for name, cls in _SECTIONS.items():
-        merged[name] = {f.name: f.default for f in dataclasses.fields(cls)
-                        if f.default is not dataclasses.MISSING}
-    if not isinstance(data, Mapping):
-        check.add("<root>", f"must be a table of sections, not {type(data).__name__}")
-        return merged
-    for section, table in data.items():
-        if section not in _SECTIONS:
-            close = difflib.get_close_matches(str(section), _SECTIONS, n=1)
-            hint = f"did you mean [{close[0]}]? " if close else ""
-            check.add(section, f"unknown section; {hint}known sections: {', '.join(_SECTIONS)}")
-            continue
-        if not isinstance(table, Mapping):
-            check.add(section, f"must be a table ([{section}]), not {table!r}")
-            continue
-        known = {f.name for f in dataclasses.fields(_SECTIONS[section])}
-        for key, value in table.items():
-            if key not in known:
-                close = difflib.get_close_matches(str(key), known, n=1)
-                hint = f"did you mean {close[0]!r}? " if close else ""
-                check.add(f"{section}.{key}", f"unknown key; {hint}known keys of [{section}]: "
-                                              f"{', '.join(sorted(known))}")
-            else:
-                merged[section][key] = value
-    for section, key in sorted(_REQUIRED):
-        if key not in merged[section]:
-            check.add(f"{section}.{key}", "is required (a pyserial URL such as /dev/ttyACM0 or socket://host:port)")
-    return merged
-
-
-def _check_sections(raw: Dict[str, Dict[str, Any]], c: _Checker) -> Dict[str, Dict[str, Any]]:
-    """Typed values per section (None where a value is bad)."""
-    ports, cal, lim, rates, filt, trk, ctl, emu = (raw[s] for s in _SECTIONS)
-    out = {
-        "ports": dict(
-            pressure_port=c.text("ports.pressure_port", ports.get("pressure_port", ""), allow_empty=False)
-            if "pressure_port" in ports else None,
-            tracker_port=c.text("ports.tracker_port", ports.get("tracker_port", ""), allow_empty=False)
-            if "tracker_port" in ports else None,
-            pressure_baud=c.integer("ports.pressure_baud", ports["pressure_baud"], 1200, 4_000_000),
-            tracker_baud=c.integer("ports.tracker_baud", ports["tracker_baud"], 1200, 4_000_000),
-            pressure_ack_mode=c.text("ports.pressure_ack_mode", ports["pressure_ack_mode"],
-                                     ("sync", "pipelined")),
-        ),
-        "calibration": dict(
-            moment_gain=c.number("calibration.moment_gain", cal["moment_gain"], 0.0, 1.0, lo_open=True,
-                                 unit="N m/bar"),
-            offsets=c.triple("calibration.offsets", cal["offsets"], 0.0, P_MAX_HARDWARE, "bar"),
-            plane_angle_deg=c.number("calibration.plane_angle_deg", cal["plane_angle_deg"], -360.0, 360.0,
-                                     unit="deg"),
-            chamber_angles_deg=c.triple("calibration.chamber_angles_deg", cal["chamber_angles_deg"],
-                                        -360.0, 360.0, "deg"),
-            rest_pose_samples=c.integer("calibration.rest_pose_samples", cal["rest_pose_samples"], 1, 10_000),
-            rest_pose_max_spread=c.number("calibration.rest_pose_max_spread", cal["rest_pose_max_spread"],
-                                          0.0, 0.5, lo_open=True, unit="rad"),
-        ),
-        "limits": dict(
-            p_max=_check_p_max(c, lim["p_max"]),
-            slew_rate=c.number("limits.slew_rate", lim["slew_rate"], 0.0, 1000.0, lo_open=True, unit="bar/s"),
-            angle_min=c.number("limits.angle_min", lim["angle_min"], -math.pi, math.pi, unit="rad"),
-            angle_max=c.number("limits.angle_max", lim["angle_max"], -math.pi, math.pi, unit="rad"),
-            max_stale_frames=c.integer("limits.max_stale_frames", lim["max_stale_frames"], 0, 1000),
-            heartbeat_period=c.number("limits.heartbeat_period", lim["heartbeat_period"], 0.0, 1.0,
-                                      lo_open=True, unit="s"),
-            watchdog_timeout=c.number("limits.watchdog_timeout", lim["watchdog_timeout"], 0.0, 5.0,
-                                      lo_open=True, unit="s"),
-            ack_timeout=c.number("limits.ack_timeout", lim["ack_timeout"], 0.0, 1.0, lo_open=True, unit="s"),
-        ),
-        "rates": dict(
-            control_hz=c.number("rates.control_hz", rates["control_hz"], 1.0, 2000.0, unit="Hz"),
-            tracker_hz=c.number("rates.tracker_hz", rates["tracker_hz"], 1.0, 1000.0, unit="Hz"),
-        ),
-        "filter": dict(
-            kind=c.text("filter.kind", filt["kind"], ("alpha_beta", "kalman")),
-            alpha=c.number("filter.alpha", filt["alpha"], 0.0, 1.0, lo_open=True),
-            beta=c.number("filter.beta", filt["beta"], 0.0, 2.0, lo_open=True),
-            accel_noise=c.number("filter.accel_noise", filt["accel_noise"], 0.0, lo_open=True, unit="rad^2/s^3"),
-            measurement_noise=c.number("filter.measurement_noise", filt["measurement_noise"], 0.0,
-                                       lo_open=True, unit="rad"),
-        ),
-        "tracker": dict(
-            backend=c.text("tracker.backend", trk["backend"], ("auto", "ndicapi", "pyserial")),
-            port_handle=c.integer("tracker.port_handle", trk["port_handle"], 0, 255),
-            rom_path=c.text("tracker.rom_path", trk["rom_path"]),
-        ),
-        "controller": dict(
-            observer_Kc=c.number("controller.observer_Kc", ctl["observer_Kc"], 0.0, lo_open=True, unit="1/s"),
-            observer_lambda=c.number("controller.observer_lambda", ctl["observer_lambda"], 0.0, lo_open=True,
-                                     unit="1/s"),
-            observer_Lobs=c.number("controller.observer_Lobs", ctl["observer_Lobs"], 0.0, lo_open=True),
-            adaptive_F=c.number("controller.adaptive_F", ctl["adaptive_F"], 0.0, lo_open=True,
-                                unit="N m s/rad"),
-            adaptive_lambda=c.number("controller.adaptive_lambda", ctl["adaptive_lambda"], 0.0, lo_open=True,
-                                     unit="1/s"),
-            adaptive_gamma=c.text("controller.adaptive_gamma", ctl["adaptive_gamma"],
-                                  ("experiment", "simulation")),
-        ),
-        "emulator": dict(
-            noise_rad=c.number("emulator.noise_rad", emu["noise_rad"], 0.0, 1.0, unit="rad"),
-            seed=c.integer("emulator.seed", emu["seed"], 0),
-            fmi_version=c.integer("emulator.fmi_version", emu["fmi_version"], 2, 3),
-        ),
-    }
-    return out
-
-
-def _check_p_max(c: _Checker, value: Any) -> Optional[float]:
-    p_max = c.number("limits.p_max", value, unit="bar")
-    if p_max is None:
-        return None
-    if p_max > P_MAX_HARDWARE:
-        c.add("limits.p_max", f"{_fmt(p_max)} bar is above the regulators' and chambers' rating of "
-                              f"{_fmt(P_MAX_HARDWARE)} bar; set at most {_fmt(P_MAX_HARDWARE)}")
-        return None
-    if p_max <= 0.0:
-        c.add("limits.p_max", f"must be positive, not {_fmt(p_max)} bar")
-        return None
-    return p_max
-
-
-def _check_consistency(v: Dict[str, Dict[str, Any]], c: _Checker) -> None:
+def _check_consistency(v: Dict[str, Dict[str, Any]]) -> List[Problem]:
     """Relations between fields (only where both values are individually good)."""
+    found: List[Problem] = []
+
+    def add(location: str, message: str) -> None:
+        found.append(Problem(location, message))
+
     lim, cal, rates = v["limits"], v["calibration"], v["rates"]
     if lim["angle_min"] is not None and lim["angle_max"] is not None and lim["angle_min"] >= lim["angle_max"]:
-        c.add("limits.angle_max", f"must be above limits.angle_min ({_fmt(lim['angle_min'])} rad), "
+        add("limits.angle_max", f"must be above limits.angle_min ({_fmt(lim['angle_min'])} rad), "
                                   f"not {_fmt(lim['angle_max'])}")
     if lim["p_max"] is not None and cal["offsets"] is not None:
         for i, offset in enumerate(cal["offsets"]):
             if offset >= lim["p_max"]:
-                c.add(f"calibration.offsets[{i}]", f"{_fmt(offset)} bar leaves no pressure range below "
+                add(f"calibration.offsets[{i}]", f"{_fmt(offset)} bar leaves no pressure range below "
                                                    f"limits.p_max = {_fmt(lim['p_max'])} bar")
     if lim["heartbeat_period"] is not None and lim["watchdog_timeout"] is not None \
             and lim["heartbeat_period"] > 0.5 * lim["watchdog_timeout"]:
-        c.add("limits.heartbeat_period", f"{_fmt(lim['heartbeat_period'])} s is more than half of "
+        add("limits.heartbeat_period", f"{_fmt(lim['heartbeat_period'])} s is more than half of "
                                          f"limits.watchdog_timeout ({_fmt(lim['watchdog_timeout'])} s): "
                                          "one lost heartbeat would trip the device")
     if lim["ack_timeout"] is not None and lim["watchdog_timeout"] is not None \
             and lim["ack_timeout"] >= lim["watchdog_timeout"]:
-        c.add("limits.ack_timeout", f"{_fmt(lim['ack_timeout'])} s must be shorter than "
+        add("limits.ack_timeout", f"{_fmt(lim['ack_timeout'])} s must be shorter than "
                                     f"limits.watchdog_timeout ({_fmt(lim['watchdog_timeout'])} s)")
     if rates["control_hz"] is not None:
         period = 1.0 / rates["control_hz"]
         if v["ports"]["pressure_ack_mode"] == "sync" and lim["ack_timeout"] is not None \
                 and lim["ack_timeout"] >= period:
-            c.add("limits.ack_timeout", f"{_fmt(lim['ack_timeout'])} s must be shorter than the control "
+            add("limits.ack_timeout", f"{_fmt(lim['ack_timeout'])} s must be shorter than the control "
                                         f"period 1/rates.control_hz = {_fmt(period)} s with "
                                         "ports.pressure_ack_mode = 'sync' (or use 'pipelined')")
         if lim["watchdog_timeout"] is not None and lim["watchdog_timeout"] < 2.0 * period:
-            c.add("limits.watchdog_timeout", f"{_fmt(lim['watchdog_timeout'])} s is shorter than two "
+            add("limits.watchdog_timeout", f"{_fmt(lim['watchdog_timeout'])} s is shorter than two "
                                              f"control periods ({_fmt(2 * period)} s)")
         if rates["tracker_hz"] is not None and rates["tracker_hz"] > rates["control_hz"]:
-            c.add("rates.tracker_hz", f"{_fmt(rates['tracker_hz'])} Hz is faster than rates.control_hz "
+            add("rates.tracker_hz", f"{_fmt(rates['tracker_hz'])} Hz is faster than rates.control_hz "
                                       f"({_fmt(rates['control_hz'])} Hz); frames would be dropped")
     angles = cal["chamber_angles_deg"]
     if angles is not None:
         ux = sum(math.cos(math.radians(a)) for a in angles)
         uy = sum(math.sin(math.radians(a)) for a in angles)
         if math.hypot(ux, uy) > 1e-6:
-            c.add("calibration.chamber_angles_deg", f"{list(angles)} do not balance (their unit vectors "
+            add("calibration.chamber_angles_deg", f"{list(angles)} do not balance (their unit vectors "
                                                     "must sum to zero, e.g. [0, 120, 240]): equal pressure "
                                                     "on all chambers would bend the arm")
+    return found
 
 
 def validate_config(data: Mapping[str, Any]) -> List[ConfigProblem]:
@@ -462,13 +323,11 @@ def validate_config(data: Mapping[str, Any]) -> List[ConfigProblem]:
     return problems
 
 
-def _validate(data: Mapping[str, Any]) -> Tuple[List[ConfigProblem], Optional[RigConfig]]:
-    check = _Checker()
-    raw = _merge_defaults(data, check)
-    values = _check_sections(raw, check)
-    _check_consistency(values, check)
-    if check.problems:
-        return check.problems, None
+def _validate(data: Mapping[str, Any]) -> Tuple[List[Problem], Optional[RigConfig]]:
+    values, problems = _check_sections(data)
+    problems += _check_consistency(values)
+    if problems:
+        return problems, None
     sections = {name: _SECTIONS[name](**fields) for name, fields in values.items()}
     return [], RigConfig(**sections)
 

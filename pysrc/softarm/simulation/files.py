@@ -24,6 +24,9 @@ from softarm.simulation.recorder import csv_header, format_row
 
 PathLike = Union[str, os.PathLike]
 
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
 
 def atomic_write(path: PathLike, write: Callable, mode: str = "w") -> Path:
     """Call ``write(file)`` on a temporary file, then move it to ``path``.
@@ -40,6 +43,7 @@ def atomic_write(path: PathLike, write: Callable, mode: str = "w") -> Path:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes it 0600; a result file is as readable as any other
         with os.fdopen(fd, mode, **({} if "b" in mode else {"encoding": "utf-8", "newline": ""})) as f:
             write(f)
             f.flush()

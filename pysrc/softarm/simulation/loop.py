@@ -219,8 +219,8 @@ def run_loop(plant: Plant, controller: Controller, reference: ReferenceLike, dur
         stop_error = _safe_stop(plant)
         stop_reason, fault = _classify(exc), exc
         fault_time = getattr(exc, "t", None)
-        if fault_time is None and recorder.rows:
-            fault_time = recorder.rows[-1][0]
+        if fault_time is None:
+            fault_time = recorder.last_time()
     else:
         stop_error = _safe_stop(plant)
     finally:

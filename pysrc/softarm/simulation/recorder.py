@@ -126,6 +126,10 @@ class Recorder:
                 self._file.close()
                 self._file = None
 
+    def last_time(self) -> Optional[float]:
+        """Time of the latest recorded row, or None before the first."""
+        return self.rows[-1][0] if self.rows else None
+
     def to_array(self) -> np.ndarray:
         """All rows so far as a structured array with one float64 field per column."""
         dtype = np.dtype([(name, np.float64) for name in self.columns])
@@ -136,3 +140,116 @@ class Recorder:
             raise ValueError(f"rows have {plain.shape[-1]} values, expected {len(self.columns)} "
                              f"({', '.join(self.columns)})")
         return np.ascontiguousarray(plain).view(dtype).reshape(-1)
+
+
+class StreamedRecorder:
+    """Records the loop's rows compactly and streams them to a CSV file written by another process.
+
+    Rows are kept in memory as float64 blocks (8 bytes per value, where a
+    tuple of Python floats takes about 40), and each block is handed as raw
+    bytes to :mod:`softarm.simulation.csv_writer`, which formats and appends
+    it to ``stream_path`` on another core. The file always ends on a complete
+    row; it is complete once :meth:`close` returns.
+
+    Parameters
+    ----------
+    columns : sequence of str
+        Column names, ``t`` first.
+    stream_path : path-like
+        The CSV file (created; an existing file is replaced).
+    record_every : int
+        Keep one row in ``record_every`` (the first and, at :meth:`close`,
+        the last row are always kept): bounds memory and file size of long
+        runs.
+    block_rows : int
+        Rows per block handed to the writer.
+    on_block : callable, optional
+        Called with the latest recorded time after each block (progress
+        reports); must be quick.
+    """
+
+    def __init__(self, columns: Sequence[str], stream_path: Union[str, os.PathLike], record_every: int = 1,
+                 block_rows: int = 4096, on_block=None):
+        import subprocess
+        import sys
+
+        columns = tuple(columns)
+        if not columns or columns[0] != "t" or len(set(columns)) != len(columns):
+            raise ValueError(f"StreamedRecorder: columns must start with 't' and be unique, not {columns}")
+        if not (isinstance(record_every, int) and record_every >= 1):
+            raise ValueError(f"record_every must be an integer >= 1, not {record_every!r}")
+        self.columns = columns
+        self.stream_path = Path(stream_path)
+        self.record_every = record_every
+        self._block_rows = max(1, int(block_rows))
+        self._on_block = on_block
+        self.rows: List[Tuple[float, ...]] = []
+        self._blocks: List[np.ndarray] = []
+        self._recorded = 0
+        self._skipped_last: Optional[Tuple[float, ...]] = None
+        self._countdown = 0
+        # Run as a file, not a module: importing the package would cost the writer numpy's start-up.
+        self._writer = subprocess.Popen(
+            [sys.executable, "-S", str(Path(__file__).with_name("csv_writer.py")), str(self.stream_path),
+             str(len(columns)), csv_header(columns).rstrip("\n")],
+            stdin=subprocess.PIPE, start_new_session=False)
+        self.append = self._append_every if record_every > 1 else self._append_all
+
+    def __len__(self) -> int:
+        return self._recorded + len(self.rows)
+
+    def _append_all(self, row: Tuple[float, ...]) -> None:
+        rows = self.rows
+        rows.append(row)
+        if len(rows) >= self._block_rows:
+            self._hand_over()
+
+    def _append_every(self, row: Tuple[float, ...]) -> None:
+        if self._countdown:
+            self._countdown -= 1
+            self._skipped_last = row
+            return
+        self._countdown = self.record_every - 1
+        self._skipped_last = None
+        self._append_all(row)
+
+    def _hand_over(self) -> None:
+        if not self.rows:
+            return
+        block = np.asarray(self.rows, dtype=np.float64)
+        self.rows = []
+        self._blocks.append(block)
+        self._recorded += len(block)
+        if self._writer is not None:
+            self._writer.stdin.write(block.astype("<f8", copy=False).tobytes())
+        if self._on_block is not None:
+            self._on_block(float(block[-1, 0]))
+
+    def last_time(self) -> Optional[float]:
+        """Time of the latest recorded row, or None before the first."""
+        if self.rows:
+            return self.rows[-1][0]
+        return float(self._blocks[-1][-1, 0]) if self._blocks else None
+
+    def close(self) -> None:
+        """Hand over the rest (the final row included), wait for the writer. Safe to call twice."""
+        if self._skipped_last is not None:
+            self.rows.append(self._skipped_last)
+            self._skipped_last = None
+        self._hand_over()
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            writer.stdin.close()
+            if writer.wait() != 0:
+                raise OSError(f"the CSV writer for {self.stream_path} failed (exit {writer.returncode})")
+
+    def to_array(self) -> np.ndarray:
+        """All rows recorded so far as a structured array with one float64 field per column."""
+        dtype = np.dtype([(name, np.float64) for name in self.columns])
+        parts = list(self._blocks)
+        if self.rows:
+            parts.append(np.asarray(self.rows, dtype=np.float64))
+        if not parts:
+            return np.zeros(0, dtype=dtype)
+        plain = np.ascontiguousarray(np.concatenate(parts))
+        return plain.view(dtype).reshape(-1)

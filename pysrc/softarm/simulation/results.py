@@ -21,8 +21,31 @@ def software_versions() -> Dict[str, str]:
 
     import softarm
 
-    return {"softarm": softarm.__version__, "python": platform.python_version(),
-            "numpy": np.__version__, "fmpy": fmpy.__version__, "platform": sys.platform}
+    versions = {"softarm": softarm.__version__, "python": platform.python_version(),
+                "numpy": np.__version__, "fmpy": fmpy.__version__, "platform": sys.platform}
+    commit = git_commit()
+    if commit is not None:
+        versions["git_commit"] = commit
+    return versions
+
+
+def git_commit() -> Optional[str]:
+    """The checkout's commit (``"<sha>"``, ``"<sha>-dirty"`` with local changes), or None outside one."""
+    import subprocess
+
+    from softarm.paths import checkout_root
+
+    root = checkout_root()
+    if root is None or not (root / ".git").exists():
+        return None
+    try:
+        sha = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return f"{sha}-dirty" if dirty else sha
 
 
 def run_metadata(result, *, plant=None, controller=None, reference=None, duration=None,

@@ -70,7 +70,7 @@ class ProblemsError(ValueError):
 
     Parameters
     ----------
-    problems : iterable of Problem or str
+    problems : iterable of Problem or str, or one str
         A plain string is a problem without a location.
     source : str, optional
         What was checked (``"rig configuration rig.toml"``); it heads a
@@ -80,7 +80,9 @@ class ProblemsError(ValueError):
         ``problems``).
     """
 
-    def __init__(self, problems: Iterable[ProblemLike], source: str = "", shown: Optional[int] = None):
+    def __init__(self, problems: Union[Iterable[ProblemLike], str], source: str = "", shown: Optional[int] = None):
+        if isinstance(problems, (str, Problem)):
+            problems = [problems]
         self.problems: List[Problem] = [p if isinstance(p, Problem) else Problem("", str(p)) for p in problems]
         self.source = source
         listed = self.problems if shown is None else self.problems[:shown]

@@ -24,6 +24,7 @@ from typing import List, Sequence
 import numpy as np
 
 from softarm.control.base import ReferenceSample
+from softarm.errors import ProblemsError
 
 
 class StepReference:
@@ -82,16 +83,12 @@ class SineReference:
 _SHOWN_PROBLEMS = 10
 
 
-class CsvReferenceError(ValueError):
+class CsvReferenceError(ProblemsError):
     """A malformed reference CSV; ``problems`` lists every problem with its line."""
 
     def __init__(self, path, problems: Sequence[str]):
         self.path = os.fspath(path)
-        self.problems = list(problems)
-        shown = self.problems[:_SHOWN_PROBLEMS]
-        more = len(self.problems) - len(shown)
-        super().__init__(f"{self.path}: " + "; ".join(shown)
-                         + (f"; ... and {more} more" if more else ""))
+        super().__init__(list(problems), source=f"reference CSV {self.path}", shown=_SHOWN_PROBLEMS)
 
 
 class CsvReference:

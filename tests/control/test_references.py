@@ -95,7 +95,7 @@ def test_malformed_csv_lists_every_problem(tmp_path, text, problems):
     with pytest.raises(CsvReferenceError) as info:
         CsvReference(path)
     for problem in problems:
-        assert any(problem in found for found in info.value.problems), info.value.problems
+        assert any(problem in found for found in info.value.messages), info.value.messages
     assert str(path) in str(info.value)
 
 
@@ -104,7 +104,7 @@ def test_many_problems_are_all_kept_but_the_message_stays_short(tmp_path):
     with pytest.raises(CsvReferenceError) as info:
         CsvReference(path)
     assert len(info.value.problems) == 30
-    assert str(info.value).endswith("; ... and 20 more")
+    assert str(info.value).endswith("- ... and 20 more") and str(info.value).count("\n") == 11  # 10 shown
 
 
 def test_missing_csv(tmp_path):

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Tuple, Union
 
 from softarm.plants import fmi2_logging
+from softarm.errors import ProblemsError
 from softarm.plants.base import PlantError, PlantSample
 
 INPUTS = ("u", "tau_ext", "F_tip_x", "F_tip_y")
@@ -35,7 +36,7 @@ TIP_LOAD_DIRECTIONS = ("lateral", "axial")
 """How a tip weight pulls: over a pulley in the bending plane, or hanging from the tip."""
 
 
-class FmuError(ValueError):
+class FmuError(ProblemsError):
     """The FMU file cannot be used (missing, not a zip, bad modelDescription)."""
 
 
@@ -43,12 +44,8 @@ class FmuStartError(PlantError):
     """The FMU could not be loaded or initialised (nothing was simulated)."""
 
 
-class PlantConfigError(ValueError):
-    """Bad plant configuration; the message lists every problem found."""
-
-    def __init__(self, problems: List[str]):
-        super().__init__("; ".join(problems))
-        self.problems = list(problems)
+class PlantConfigError(ProblemsError):
+    """Bad plant configuration; ``problems`` lists every problem found."""
 
 
 def parse_bool(text: Union[str, bool, int]) -> bool:

@@ -46,31 +46,14 @@ __all__ = ["RigPlant", "classify_link_error", "classify_tracker_error"]
 NAN = math.nan
 
 
-_LINK_FAULTS = {
-    "open": safety.PortVanished, "vanished": safety.PortVanished,
-    "timeout": safety.HeartbeatAck, "device_vented": safety.HeartbeatAck,
-    "setpoint": safety.NonFinite,
-}
-"""Fault type per ``PressureLinkError.kind``; every other kind is a :class:`~softarm.rig.safety.SerialError`."""
-
-
 def classify_link_error(exc: BaseException, t: float) -> RigFault:
-    """The rig fault for a pressure-link failure (``PressureLinkError`` with its ``kind``, or OS error)."""
-    kind = "vanished" if isinstance(exc, OSError) else getattr(exc, "kind", "protocol")
-    return _LINK_FAULTS.get(kind, safety.SerialError)(f"pressure controller: {exc}", t)
+    """The rig fault for a pressure-link failure (see :func:`softarm.rig.safety.fault_for`)."""
+    return safety.fault_for("pressure", exc, t)
 
 
 def classify_tracker_error(exc: BaseException, t: float) -> RigFault:
-    """The rig fault for a tracker failure (``TrackerError`` with its ``kind``, or OS error)."""
-    kind = "vanished" if isinstance(exc, OSError) else getattr(exc, "kind", "protocol")
-    detail = f"tracker: {exc}"
-    if kind == "vanished":
-        return safety.PortVanished(detail, t)
-    if kind == "timeout":
-        return safety.StaleFrame(detail, t)
-    if kind == "device" and "stopped reporting" in str(exc):
-        return safety.MissingFrame(detail, t)
-    return safety.SerialError(detail, t)
+    """The rig fault for a tracker failure (see :func:`softarm.rig.safety.fault_for`)."""
+    return safety.fault_for("tracker", exc, t)
 
 
 class RigPlant:

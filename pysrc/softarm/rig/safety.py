@@ -21,23 +21,16 @@ import signal
 import time
 from typing import Callable, List, NoReturn, Optional, Sequence
 
+from softarm.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_RIG_FAULT, EXIT_USAGE, FaultKind
 from softarm.plants.base import PlantError
 
 __all__ = [
     "EXIT_OK", "EXIT_USAGE", "EXIT_RIG_FAULT", "EXIT_INTERRUPTED",
     "RigFault", "StaleFrame", "MissingFrame", "OutOfVolume", "AngleLimit",
     "NonFinite", "SerialError", "PortVanished", "HeartbeatAck", "Interrupted", "RestPose",
-    "FAULT_TYPES", "VentUnconfirmed", "NothingToVent", "vent_first", "SignalGuard",
+    "FAULT_BY_KIND", "FAULT_TYPES", "fault_for", "VentUnconfirmed", "NothingToVent", "vent_first", "SignalGuard",
 ]
 
-EXIT_OK = 0
-"""Normal end of a run (the chambers were vented on the way out)."""
-EXIT_USAGE = 2
-"""Bad command line or configuration; no port was opened."""
-EXIT_RIG_FAULT = 3
-"""A rig fault stopped the run; the chambers were vented first."""
-EXIT_INTERRUPTED = 130
-"""SIGINT or SIGTERM stopped the run; the chambers were vented first."""
 
 
 class RigFault(PlantError):
@@ -117,7 +110,7 @@ class RigFault(PlantError):
 class StaleFrame(RigFault):
     """The tracker's latest frame is older than the configured limit."""
 
-    kind = "stale_frame"
+    kind = FaultKind.STALE_FRAME
     summary = "tracker frame stale"
     check = ("the tracker cable and port, that the field generator is on and "
              "tracking (TSTART), and the stale-frame limit in the config")
@@ -126,7 +119,7 @@ class StaleFrame(RigFault):
 class MissingFrame(RigFault):
     """The tracker reports the sensor missing (not plugged in or not seen)."""
 
-    kind = "missing_frame"
+    kind = FaultKind.MISSING_FRAME
     summary = "tracker sensor missing"
     check = "that the sensor is plugged in and its tool port enabled, and the sensor cable"
 
@@ -134,7 +127,7 @@ class MissingFrame(RigFault):
 class OutOfVolume(RigFault):
     """The tracker reports the sensor (partially) out of the measurement volume."""
 
-    kind = "out_of_volume"
+    kind = FaultKind.OUT_OF_VOLUME
     summary = "tracker sensor out of volume"
     check = "the position of the field generator relative to the arm"
 
@@ -142,7 +135,7 @@ class OutOfVolume(RigFault):
 class AngleLimit(RigFault):
     """The measured bending angle left the configured limits."""
 
-    kind = "angle_limit"
+    kind = FaultKind.ANGLE_LIMIT
     summary = "bending angle outside limits"
     check = ("the controller gains and reference, the calibration (moment gain, "
              "plane angle) and the angle limits in the config")
@@ -151,7 +144,7 @@ class AngleLimit(RigFault):
 class NonFinite(RigFault):
     """A NaN or infinity appeared in a measurement, estimate or command."""
 
-    kind = "non_finite"
+    kind = FaultKind.NON_FINITE
     summary = "non-finite value"
     check = "the controller and its gains, and the tracker data"
 
@@ -159,7 +152,7 @@ class NonFinite(RigFault):
 class SerialError(RigFault):
     """A protocol error on a serial link: bad CRC, NAK, garbled reply."""
 
-    kind = "serial_error"
+    kind = FaultKind.SERIAL_ERROR
     summary = "serial protocol error"
     check = "the cable, the port name, the baud rate and the firmware version"
 
@@ -167,7 +160,7 @@ class SerialError(RigFault):
 class PortVanished(RigFault):
     """A serial port disappeared (unplugged, device reset, port closed)."""
 
-    kind = "port_vanished"
+    kind = FaultKind.PORT_VANISHED
     summary = "serial port vanished"
     check = "the USB cable and that the device is powered; the port name may have changed"
 
@@ -175,7 +168,7 @@ class PortVanished(RigFault):
 class HeartbeatAck(RigFault):
     """The pressure controller did not acknowledge a command or heartbeat in time."""
 
-    kind = "heartbeat_ack"
+    kind = FaultKind.HEARTBEAT_ACK
     summary = "pressure controller did not acknowledge in time"
     check = ("that the micro-controller is running the right firmware, the cable, "
              "and the acknowledgement timeout in the config")
@@ -184,7 +177,7 @@ class HeartbeatAck(RigFault):
 class Interrupted(RigFault):
     """The run was stopped by SIGINT (Ctrl-C) or SIGTERM."""
 
-    kind = "interrupted"
+    kind = FaultKind.INTERRUPTED
     summary = "interrupted"
     check = "nothing: the run was stopped on request"
     exit_code = EXIT_INTERRUPTED
@@ -193,7 +186,7 @@ class Interrupted(RigFault):
 class RestPose(RigFault):
     """The arm did not hold still while the rest pose was captured at start-up."""
 
-    kind = "rest_pose"
+    kind = FaultKind.REST_POSE
     summary = "rest pose not captured"
     check = ("that the arm hangs still and unpressurised at start-up, the tracker "
              "noise, and calibration.rest_pose_max_spread in the config")
@@ -202,6 +195,30 @@ class RestPose(RigFault):
 FAULT_TYPES = (StaleFrame, MissingFrame, OutOfVolume, AngleLimit, NonFinite,
                SerialError, PortVanished, HeartbeatAck, Interrupted, RestPose)
 """Every concrete fault type, for documentation and tests."""
+
+FAULT_BY_KIND = {cls.kind: cls for cls in FAULT_TYPES}
+"""The fault type of each :class:`softarm.errors.FaultKind`."""
+
+_ADAPTER_FAULTS = {
+    ("pressure", "open"): FaultKind.PORT_VANISHED, ("pressure", "vanished"): FaultKind.PORT_VANISHED,
+    ("pressure", "timeout"): FaultKind.HEARTBEAT_ACK, ("pressure", "device_vented"): FaultKind.HEARTBEAT_ACK,
+    ("pressure", "setpoint"): FaultKind.NON_FINITE,
+    ("tracker", "vanished"): FaultKind.PORT_VANISHED, ("tracker", "timeout"): FaultKind.STALE_FRAME,
+    ("tracker", "sensor_missing"): FaultKind.MISSING_FRAME,
+}
+"""The one mapping of an adapter's error kind to a fault kind; every other kind is a serial error."""
+
+
+def fault_for(device: str, exc: BaseException, t: float) -> "RigFault":
+    """The rig fault for a failure of the ``"pressure"`` link or the ``"tracker"``.
+
+    The error's ``kind`` (``PressureLinkError``/``TrackerError``) picks the
+    fault through one table; an ``OSError`` means the port vanished.
+    """
+    kind = "vanished" if isinstance(exc, OSError) else getattr(exc, "kind", "protocol")
+    fault_kind = _ADAPTER_FAULTS.get((device, kind), FaultKind.SERIAL_ERROR)
+    name = "pressure controller" if device == "pressure" else device
+    return FAULT_BY_KIND[fault_kind](f"{name}: {exc}", t)
 
 
 class VentUnconfirmed(Exception):

@@ -87,8 +87,9 @@ class TrackerError(RuntimeError):
 
     ``kind`` is ``"vanished"`` (port gone), ``"timeout"`` (no reply),
     ``"protocol"`` (corrupted or unexpected replies), ``"device"`` (the
-    Aurora refused a command or there is no sensor) or ``"state"`` (wrong
-    life-cycle order).
+    Aurora refused a command or there is no sensor), ``"sensor_missing"``
+    (the sensor stopped reporting during a run) or ``"state"`` (wrong
+    life-cycle order). :func:`softarm.rig.safety.fault_for` maps each to a fault.
     """
 
     def __init__(self, message: str, kind: str = "device"):
@@ -435,7 +436,7 @@ class AuroraTracker:
             self._round_trips.append(round_trip)
             if entry is None:
                 self._failure = TrackerError(
-                    f"the tracker stopped reporting port handle 0x{self.handle:02X}; {CHECK_SENSOR}", "device")
+                    f"the tracker stopped reporting port handle 0x{self.handle:02X}; {CHECK_SENSOR}", "sensor_missing")
                 self._new_frame.notify_all()
                 return
             latest = self._latest

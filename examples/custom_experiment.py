@@ -11,13 +11,8 @@ Run it as a script (``python examples/custom_experiment.py``) or call
 from pathlib import Path
 from typing import Optional
 
-from softarm.control import ObserverBasedController, check_gains
-from softarm.model import nominal_parameters
-from softarm.paths import plant_fmu
-from softarm.plants.fmu import FmuPlant
-from softarm.references import StepReference
-from softarm.simulation import run_loop
-from softarm.simulation.results import write_results
+from softarm import (FmuPlant, ObserverBasedController, StepReference, check_gains, nominal_parameters, plant_fmu,
+                     run_loop, write_results)
 
 
 def run(out_dir: Optional[Path] = None, duration: float = 5.0, plots: bool = True) -> dict:

@@ -81,6 +81,16 @@ class AdaptiveController:
         """The gains as a plain dict (for result metadata)."""
         return dict(F=self.F, lam_a=self.lam_a, Gamma=list(self.Gamma))
 
+    @property
+    def bandwidth(self) -> float:
+        """Fastest rate the sampled closed loop must follow [1/s]: ``F/M(0) + lam_a``.
+
+        The feedback ``F*r`` acts on the inertia ``M``; with the simulation
+        tuning that is about 167 1/s, and the co-simulated sine is stable at
+        dt = 10 ms and divergent at 20 ms.
+        """
+        return self.F / self._constants[0] + self.lam_a
+
     def reset(self) -> None:
         """``theta_hat`` back to 0."""
         self.theta_hat: Tuple[float, ...] = (0.0,) * 6

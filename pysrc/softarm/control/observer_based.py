@@ -65,6 +65,16 @@ class ObserverBasedController:
         """The gains as a plain dict (for result metadata)."""
         return dict(Kc=self.Kc, lam=self.lam, Lobs=self.Lobs)
 
+    @property
+    def bandwidth(self) -> float:
+        """Fastest rate the sampled closed loop must follow [1/s]: ``Kc + lam``.
+
+        The error ``r`` decays at ``Kc`` and the position error at ``lam``;
+        held over ``dt`` the loop loses stability near ``bandwidth * dt = 2.5``
+        (co-simulated sine: stable at dt = 25 ms, divergent at 30 ms).
+        """
+        return self.Kc + self.lam
+
     def reset(self) -> None:
         """Reset the observer (``zhat`` back to 0 at the next measurement)."""
         self.observer.reset()

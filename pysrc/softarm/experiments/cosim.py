@@ -109,7 +109,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except KeyboardInterrupt:
         # Before the loop started, or between its end and the saving.
         return fail(prog, "interrupted before the run started; nothing was run", EXIT_INTERRUPTED)
-    for note in outcome.warnings:
+    for note in outcome.warnings[outcome.announced:]:
         print(f"{prog}: warning: {note}", file=sys.stderr)
     result = outcome.result
     if args.json:
@@ -135,7 +135,9 @@ def _reporter(scenario: Scenario):
     long_run = scenario.steps / STEPS_PER_SECOND > PROGRESS_AFTER_S
 
     def report(line: str) -> None:
-        if long_run or line.startswith("interrupted"):
+        if line.startswith("warning: "):
+            print(f"softarm-cosimulate: {line}", file=sys.stderr, flush=True)
+        elif long_run or line.startswith("interrupted"):
             print(line, file=sys.stderr, flush=True)
 
     return report

@@ -57,6 +57,11 @@ BYTES_PER_VALUE_IN_CSV = 21
 """A float's shortest round-trip text with its separator, on average."""
 PROGRESS_AFTER_S = 5.0
 """Runs estimated longer than this report their cost first and their progress as they go."""
+SAMPLED_LOOP_LIMIT = 1.5
+"""Largest ``controller.bandwidth * dt`` run without a warning; both controllers were
+measured to lose stability between 1.7 and 3.3 (see their ``bandwidth``)."""
+PROGRESS_EVERY_S = 2.0
+"""Wall-clock seconds between two progress lines."""
 PLOT_POINTS = 200_000
 """Most points drawn per curve (longer runs are drawn decimated; the files keep every row)."""
 
@@ -132,6 +137,17 @@ def free_memory() -> Optional[int]:
     return None
 
 
+def free_disk(folder) -> Optional[int]:
+    """Free bytes on the disk that holds (or will hold) ``folder``."""
+    path = Path(folder).absolute()
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    try:
+        return shutil.disk_usage(path).free
+    except OSError:
+        return None
+
+
 def prepare_output(out_dir) -> Path:
     """The result folder, created; outputs of an earlier run in it removed.
 
@@ -155,6 +171,17 @@ def prepare_output(out_dir) -> Path:
         elif stale.exists() or stale.is_symlink():
             stale.unlink()
     return out
+
+
+def sample_rate_warnings(controller) -> List[str]:
+    """A warning when the controller runs too slowly for its own closed loop."""
+    bandwidth = getattr(controller, "bandwidth", None)
+    dt = getattr(controller, "dt", None)
+    if bandwidth is None or dt is None or bandwidth * dt <= SAMPLED_LOOP_LIMIT:
+        return []
+    return [f"the controller samples at {1 / dt:g} Hz but its closed loop asks for {bandwidth:.4g} 1/s "
+            f"(bandwidth * dt = {bandwidth * dt:.2g} > {SAMPLED_LOOP_LIMIT:g}): the sampled loop is near or "
+            f"past its stability limit; use dt <= {SAMPLED_LOOP_LIMIT / bandwidth:.2g} s or lower the gains"]
 
 
 def valid_range_warnings(data: np.ndarray, moment_limit: Optional[float] = None) -> List[str]:
@@ -200,6 +227,8 @@ class RunOutcome:
     warnings: List[str] = field(default_factory=list)
     save_interrupted: bool = False
     cost: Optional[Cost] = None
+    announced: int = 0
+    """How many of ``warnings`` were reported before the run started."""
 
     @property
     def message(self) -> str:
@@ -211,30 +240,56 @@ class RunOutcome:
         return text
 
 
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """SIGTERM raises KeyboardInterrupt like SIGINT, in the main thread, while the block runs."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
+class _InterruptGuard:
+    """SIGINT and SIGTERM as the runner wants them, in the main thread.
 
-    def handler(signum, frame):
-        raise KeyboardInterrupt(signal.Signals(signum).name)
+    While the loop runs (and before), a signal raises ``KeyboardInterrupt``
+    at once, so the loop stops and keeps its rows. While the essential files
+    are saved (the time series moved into place, the metadata), signals are
+    only counted: those steps are short and must not be cut. While the plots
+    are drawn, a signal raises again, and the plots are given up. Elsewhere
+    than in the main thread the guard does nothing.
+    """
 
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    def __init__(self, enabled: bool = True):
+        self.enabled = enabled and threading.current_thread() is threading.main_thread()
+        self.signals = 0
+        self.raising = True
+        self._previous = {}
+
+    def __enter__(self):
+        if self.enabled:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc_info):
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
+
+    def _handle(self, signum, frame):
+        self.signals += 1
+        if self.raising:
+            raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    @contextlib.contextmanager
+    def deferred(self):
+        """Count signals instead of raising while the block runs."""
+        previous, self.raising = self.raising, False
+        try:
+            yield
+        finally:
+            self.raising = previous
 
 
 class Progress:
     """Reports ``t = 12/20 s (60 %), 3 s so far, about 2 s left`` at most every ``interval_s``."""
 
-    def __init__(self, duration: float, stream=None, interval_s: float = 2.0):
+    def __init__(self, duration: float, stream=None, interval_s: Optional[float] = None):
         self.duration = duration
         self.stream = stream if stream is not None else sys.stderr
-        self.interval_s = interval_s
+        self.interval_s = PROGRESS_EVERY_S if interval_s is None else interval_s
         self._start = time.monotonic()
         self._last = self._start
 
@@ -312,19 +367,22 @@ def run_experiment(plant, controller, reference, duration: float, *, out_dir=Non
     from softarm.simulation.loop import step_count
     from softarm.simulation.results import run_metadata, write_json
 
-    out = None if out_dir is None else (prepare_output(out_dir) if clean_output else Path(out_dir))
-    notes = list(warnings or [])
+    notes = list(warnings or []) + sample_rate_warnings(controller)
     columns = BASE_COLUMNS + tuple(plant.extra_columns)
     steps = step_count(duration, plant.step_size)
     cost = estimate_cost(steps, len(columns), record_every)
-    disk = shutil.disk_usage(out).free if out is not None else None
-    problems = cost.problems(free_memory(), disk if (out is not None and stream) else None, record_every)
+    disk = free_disk(out_dir) if (out_dir is not None and stream) else None
+    problems = cost.problems(free_memory(), disk, record_every)
     if problems:
         raise ProblemsError([Problem("", f"the run would not fit: {cost.describe()}")] + problems)
+    out = None if out_dir is None else (prepare_output(out_dir) if clean_output else Path(out_dir))
     long_run = cost.seconds > PROGRESS_AFTER_S
     say = report if report is not None else ((lambda line: print(line, file=sys.stderr, flush=True))
                                              if long_run else (lambda line: None))
     say(f"running {cost.describe()}" + (f"; results in {out}" if out is not None else ""))
+    for note in notes:
+        say(f"warning: {note}")
+    announced = len(notes)
     progress = Progress(duration, stream=_LineStream(say)) if long_run or report is not None else None
 
     live = None
@@ -335,39 +393,64 @@ def run_experiment(plant, controller, reference, duration: float, *, out_dir=Non
         live = getattr(recorder, "stream_path", None)
     elif record_every > 1:
         recorder = _DecimatingRecorder(columns, record_every)
+    else:
+        from softarm.simulation.recorder import Recorder
+
+        recorder = Recorder(columns)
     base_meta = {"status": "running", "cost": cost.__dict__, **(metadata or {})}
     if out is not None:
         write_json(out / "metadata.json", {**base_meta, "time_series": live.name if live else None})
 
-    with contextlib.ExitStack() as stack:
-        if sigterm_as_interrupt:
-            stack.enter_context(_sigterm_as_interrupt())
-        if loop_context is not None:
-            stack.enter_context(loop_context())
-        result = run_loop(plant, controller, reference, duration, recorder=recorder)
-    if result.stop_reason == INTERRUPTED and out is not None:
-        series = live.name if live is not None else "timeseries.csv"
-        say(f"interrupted at t = {result.fault_time or 0:.6g} s: saving the results in {out} "
-            f"(the streamed {series} is already complete; another Ctrl-C keeps it)")
-    notes += valid_range_warnings(result.data, moment_limit)
-    extra = dict(base_meta, status=result.stop_reason, warnings=notes, record_every=record_every)
-    if metadata_after is not None:
-        extra.update(metadata_after(result))
-    meta = run_metadata(result, plant=plant, controller=controller, reference=reference, duration=duration,
-                        extra=extra)
-    files: Dict[str, Path] = {}
-    if out is None:
-        return RunOutcome(result, meta, files, notes, cost=cost)
-    try:
-        files = _save(out, result, meta, live, plots, plant_parameters, _full_title(title, result, notes))
-    except KeyboardInterrupt:
-        files = {k: out / n for k, n in (("csv", "timeseries.csv"), ("live_csv", "live.csv"),
-                                         ("json", "metadata.json")) if (out / n).exists()}
-        return RunOutcome(result, meta, files, notes, save_interrupted=True, cost=cost)
-    return RunOutcome(result, meta, files, notes, cost=cost)
+    with _InterruptGuard(enabled=sigterm_as_interrupt) as guard:
+        with contextlib.ExitStack() as stack:
+            if loop_context is not None:
+                stack.enter_context(loop_context())
+            result = run_loop(plant, controller, reference, duration, recorder=_Deferring(recorder, guard))
+        with guard.deferred():
+            if result.stop_reason == INTERRUPTED and out is not None:
+                series = live.name if live is not None else "timeseries.csv"
+                say(f"interrupted at t = {result.fault_time or 0:.6g} s: saving the results in {out} "
+                    f"(the streamed {series} is complete; another Ctrl-C skips the plots)")
+            notes += valid_range_warnings(result.data, moment_limit)
+            extra = dict(base_meta, status=result.stop_reason, warnings=notes, record_every=record_every)
+            if metadata_after is not None:
+                extra.update(metadata_after(result))
+            meta = run_metadata(result, plant=plant, controller=controller, reference=reference,
+                                duration=duration, extra=extra)
+            if out is None:
+                return RunOutcome(result, meta, {}, notes, cost=cost, announced=announced)
+            files = _save_data(out, result, meta, live)
+        skipped = guard.signals > (1 if result.stop_reason == INTERRUPTED else 0)
+        if plots and len(result.data) > 1 and not skipped:
+            try:
+                files.update(_save_plots(out, result, meta, plant_parameters, _full_title(title, result, notes)))
+            except KeyboardInterrupt:
+                skipped = True
+    return RunOutcome(result, meta, files, notes, save_interrupted=skipped, cost=cost, announced=announced)
 
 
-def _save(out: Path, result: RunResult, meta: dict, live, plots: bool, plant_parameters, title: str) -> dict:
+class _Deferring:
+    """The recorder, closed with signals deferred (an interrupt must not cut the last rows)."""
+
+    def __init__(self, recorder, guard: _InterruptGuard):
+        self._recorder = recorder
+        self._guard = guard
+        self.columns = recorder.columns
+        self.append = recorder.append
+
+    def last_time(self):
+        return self._recorder.last_time()
+
+    def close(self) -> None:
+        with self._guard.deferred():
+            self._recorder.close()
+
+    def to_array(self):
+        return self._recorder.to_array()
+
+
+def _save_data(out: Path, result: RunResult, meta: dict, live) -> Dict[str, Path]:
+    """Move the streamed time series into place (or write it), then the final metadata."""
     from softarm.simulation.files import write_csv, write_json
 
     csv = out / "timeseries.csv"
@@ -375,21 +458,23 @@ def _save(out: Path, result: RunResult, meta: dict, live, plots: bool, plant_par
         os.replace(live, csv)  # the streamed file is complete once the recorder closed
     else:
         write_csv(csv, result.data)
-    files = {"csv": csv}
     meta["files"] = {"csv": csv.name, "json": "metadata.json"}
     meta["time_series"] = csv.name
-    files["json"] = write_json(out / "metadata.json", meta)
-    if plots and len(result.data) > 1:
-        from softarm.simulation.plots import plot_run
+    return {"csv": csv, "json": write_json(out / "metadata.json", meta)}
 
-        data = result.data
-        if len(data) > PLOT_POINTS:
-            data = data[:: int(math.ceil(len(data) / PLOT_POINTS))]
-        drawn = plot_run(data, out / "plots", parameters=plant_parameters, title=title)
-        files.update(drawn)
-        meta["files"].update({k: str(Path(v).relative_to(out)) for k, v in drawn.items()})
-        files["json"] = write_json(out / "metadata.json", meta)
-    return files
+
+def _save_plots(out: Path, result: RunResult, meta: dict, plant_parameters, title: str) -> Dict[str, Path]:
+    """The plots (long runs drawn decimated), then the metadata naming them."""
+    from softarm.simulation.files import write_json
+    from softarm.simulation.plots import plot_run
+
+    data = result.data
+    if len(data) > PLOT_POINTS:
+        data = data[:: int(math.ceil(len(data) / PLOT_POINTS))]
+    drawn = plot_run(data, out / "plots", parameters=plant_parameters, title=title)
+    meta["files"].update({k: str(Path(v).relative_to(out)) for k, v in drawn.items()})
+    write_json(out / "metadata.json", meta)
+    return dict(drawn)
 
 
 def _full_title(title: str, result: RunResult, notes: List[str]) -> str:

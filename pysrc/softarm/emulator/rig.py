@@ -35,6 +35,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, List, Optional, Sequence
 
+from softarm.errors import EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, exit_codes_epilog
 from softarm.emulator.faults import PORT_NAMES, EventLog, FaultPlan
 from softarm.emulator.pty_port import PtyPort
 
@@ -380,7 +381,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Emulate the rig on two pseudo-terminals: the pressure controller "
                     "(pressure protocol, with its watchdog) and the NDI Aurora (40 Hz frames), "
                     "with the committed plant FMU as the physics, in real time. Serves until "
-                    "SIGINT/SIGTERM.")
+                    "SIGINT/SIGTERM.",
+        epilog=exit_codes_epilog((EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE)))
     parser.add_argument("--json", action="store_true",
                         help='first stdout line: {"pressure_port": ..., "tracker_port": ...}')
     parser.add_argument("--config", metavar="RIG_TOML",

@@ -17,6 +17,7 @@ import tempfile
 from pathlib import Path
 
 from .. import paths
+from ..errors import EXIT_OK, EXIT_USAGE, exit_codes_epilog
 from . import assemble, packaging, reference_results
 from .errors import ExportError
 from .frontend import load
@@ -35,7 +36,8 @@ def _parser() -> argparse.ArgumentParser:
         prog="build_fmus.py",
         description="Regenerate the FMUs in fmus/ (FMI 2.0 and 3.0, Model Exchange and "
                     "Co-Simulation, linux64 and win64 binaries, sources) and their "
-                    "reference results from the Modelica library.")
+                    "reference results from the Modelica library.",
+        epilog=exit_codes_epilog((EXIT_OK, EXIT_USAGE)) + " With --check: 1 when fmus/ is stale.")
     parser.add_argument("--library", type=Path, default=paths.LIBRARY_DIR,
                         help="Modelica library folder (default: modelica/SoftArm)")
     parser.add_argument("--out", type=Path, default=None,

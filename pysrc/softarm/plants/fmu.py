@@ -216,12 +216,6 @@ class FmuPlant:
             problems.append(f"valid parameters: {', '.join(self.parameter_names())}")
         return converted
 
-    def set_input(self, name: str, value: float) -> None:
-        """Set a constant input (``tau_ext``, ``F_tip_x``, ``F_tip_y``) for the next start."""
-        if name not in INPUTS or name == "u":
-            raise PlantConfigError([f"{name!r} is not a constant input; choose from {INPUTS[1:]}"])
-        self.inputs[name] = float(value)
-
     # -- Plant protocol ----------------------------------------------
 
     def start(self, start_time: float = 0.0) -> PlantSample:

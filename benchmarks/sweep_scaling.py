@@ -44,7 +44,8 @@ sys.path.insert(0, str(REPO / "pysrc"))
 
 
 def loop_speed(duration: float, repeat: int) -> dict:
-    from softarm.experiments.scenario import Scenario, run_scenario
+    from softarm.experiments.runner import run_scenario
+    from softarm.experiments.scenario import Scenario
 
     best = math.inf
     for _ in range(repeat):
@@ -119,7 +120,8 @@ def floor(duration: float, repeat: int) -> dict:
 def overhead(duration: float, repeat: int) -> dict:
     from softarm.experiments import sweep
     from softarm.experiments.study import parse_study
-    from softarm.experiments.scenario import Scenario, run_scenario
+    from softarm.experiments.runner import run_scenario
+    from softarm.experiments.scenario import Scenario
 
     study = parse_study(f"[scenario]\nduration = {duration}\n")
     spec = study.runs()[0]

@@ -201,7 +201,8 @@ def test_the_shipped_studies_load():
 
 def test_a_study_on_the_fmi3_plant_runs_as_cosimulate_would():
     """fmu = the committed FMI 3.0 plant: the study's row equals a direct run_scenario (bitwise RMSE)."""
-    from softarm.experiments.scenario import Scenario, run_scenario
+    from softarm.experiments.runner import run_scenario
+    from softarm.experiments.scenario import Scenario
     from softarm.experiments.sweep import run_study
     from softarm.paths import plant_fmu
 

@@ -11,7 +11,8 @@ import hashlib
 
 import pytest
 
-from softarm.experiments.scenario import Scenario, run_scenario
+from softarm.experiments.runner import run_scenario
+from softarm.experiments.scenario import Scenario
 from softarm.paths import plant_fmu
 
 CASES = {

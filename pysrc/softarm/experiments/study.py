@@ -53,10 +53,7 @@ import numpy as np
 
 from softarm.errors import Problem, ProblemsError
 
-try:  # Python 3.11+
-    import tomllib
-except ImportError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
+from softarm.tomlcompat import tomllib
 
 __all__ = ["CHAIN_KEYS", "RunSpec", "Study", "StudyError", "load_study", "parse_study", "run_seed"]
 
@@ -75,6 +72,7 @@ SCALAR_KEYS = {
     "tip_load_g": (float, 0.0),
     "tip_load_direction": (str, "lateral"),
     "fmu": (str, None),
+    "record_every": (int, 1),
 }
 """The scalar ``[scenario]`` keys (the Scenario fields), their types and defaults."""
 TABLE_KEYS = ("plant", "gains", "rig_chain")
@@ -454,6 +452,8 @@ class _Checker:
                 base[key] = None
             elif kind is float:
                 base[key] = self.number(f"scenario.{key}", value)
+            elif kind is int:
+                base[key] = self.number(f"scenario.{key}", value, 1, integer=True)
             elif not isinstance(value, str):
                 self.add(f"scenario.{key}", f"must be a string, not {_show(value)}")
             else:
@@ -712,7 +712,7 @@ def _run_problems(settings: Mapping[str, Any], plant) -> List[str]:
 
     problems = []
     scenario = scenario_of(settings)
-    problems.extend(scenario.problems())
+    problems.extend(str(p) for p in scenario.problems())
     if plant is not None:
         try:
             load = scenario.tip_load_g if isinstance(scenario.tip_load_g, float) else 0.0
@@ -772,7 +772,7 @@ def _numeric_target(target: str) -> bool:
     head, _, tail = target.partition(".")
     if tail:
         return head == "plant" or (head == "rig_chain" and tail != "estimator") or head == "gains"
-    return SCALAR_KEYS.get(head, (str,))[0] is float
+    return SCALAR_KEYS.get(head, (str,))[0] in (float, int)
 
 
 def _flatten_vary(vary: dict, prefix: str = ""):

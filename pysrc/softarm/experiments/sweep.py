@@ -39,10 +39,7 @@ import numpy as np
 from softarm.experiments.study import RunSpec, Study, StudyError, load_study, rig_config, scenario_of
 from softarm.experiments.results_table import ResultsFolder, StudyTable, row_columns
 
-try:  # the lead is moving run_scenario to one runner module
-    from softarm.experiments.runner import run_scenario
-except ImportError:
-    from softarm.experiments.scenario import run_scenario
+from softarm.experiments.runner import run_scenario
 
 __all__ = ["FmuShipment", "execute", "rerun", "run_study"]
 
@@ -93,6 +90,7 @@ class FmuShipment(_WorkerPluginBase):
 
 
 def _plant(fmu_file: str, step: float):
+    from softarm.model import PlantParameters
     from softarm.plants.fmu import FmuPlant
 
     cache = getattr(_LOCAL, "plants", None)
@@ -102,6 +100,8 @@ def _plant(fmu_file: str, step: float):
     plant = cache.get(key)
     if plant is None:
         plant = cache[key] = FmuPlant(fmu_file, step_size=step, reuse_instance=True)
+        # The controller's nominal model: that FMU's start values, read once.
+        plant.nominal_parameters = PlantParameters.from_fmu(fmu_file)
     return plant
 
 
@@ -110,6 +110,7 @@ class _Borrowed:
 
     def __init__(self, plant):
         self._plant = plant
+        self.nominal_parameters = plant.nominal_parameters
 
     def __getattr__(self, name):
         # apply/advance are read after start(): the FMU's bound fast path.
@@ -159,8 +160,10 @@ def execute(payload: dict, fmu_sha: str, keep_timeseries: bool = False) -> dict:
             return _Borrowed(plant)
         from softarm.plants.rig_chain import RigChain
 
-        return RigChain(_Borrowed(plant), rig_config(chain, settings), float(chain["noise_rad"]),
-                        seed=spec.seed, record_truth=True)
+        rig = RigChain(_Borrowed(plant), rig_config(chain, settings), float(chain["noise_rad"]),
+                       seed=spec.seed, record_truth=True)
+        rig.nominal_parameters = plant.nominal_parameters
+        return rig
 
     try:
         result, _, _ = run_scenario(scenario, out_dir=None, plots=False, plant_factory=factory)
@@ -414,10 +417,14 @@ def rerun(study: Study, run: int, out_dir, plots: bool = True):
         from softarm.plants.rig_chain import RigChain
 
         def factory(scn):
+            from softarm.model import PlantParameters
+
             physics = FmuPlant(scn.fmu_path(), step_size=settings.get("comm_step") or 1e-3,
                                parameters=scn.plant, tip_load_g=scn.tip_load_g,
                                tip_load_direction=scn.tip_load_direction)
-            return RigChain(physics, rig_config(chain, settings), float(chain["noise_rad"]),
-                            seed=spec.seed, record_truth=True)
+            rig = RigChain(physics, rig_config(chain, settings), float(chain["noise_rad"]),
+                           seed=spec.seed, record_truth=True)
+            rig.nominal_parameters = PlantParameters.from_fmu(scn.fmu_path())
+            return rig
     return run_scenario(scenario, out_dir=out_dir, plots=plots, stream=False, plant_factory=factory,
                         extra_metadata={"study": study.source, "run": spec.to_dict()})

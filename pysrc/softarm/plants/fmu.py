@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Tuple, Union
 
 from softarm.plants import fmi2_logging
+from softarm.errors import ProblemsError
 from softarm.plants.base import PlantError, PlantSample
 
 INPUTS = ("u", "tau_ext", "F_tip_x", "F_tip_y")
@@ -42,7 +43,7 @@ def _raw(function):
     return function
 
 
-class FmuError(ValueError):
+class FmuError(ProblemsError):
     """The FMU file cannot be used (missing, not a zip, bad modelDescription)."""
 
 
@@ -50,12 +51,8 @@ class FmuStartError(PlantError):
     """The FMU could not be loaded or initialised (nothing was simulated)."""
 
 
-class PlantConfigError(ValueError):
-    """Bad plant configuration; the message lists every problem found."""
-
-    def __init__(self, problems: List[str]):
-        super().__init__("; ".join(problems))
-        self.problems = list(problems)
+class PlantConfigError(ProblemsError):
+    """Bad plant configuration; ``problems`` lists every problem found."""
 
 
 def parse_bool(text: Union[str, bool, int]) -> bool:
@@ -247,12 +244,6 @@ class FmuPlant:
         if unknown:
             problems.append(f"valid parameters: {', '.join(self.parameter_names())}")
         return converted
-
-    def set_input(self, name: str, value: float) -> None:
-        """Set a constant input (``tau_ext``, ``F_tip_x``, ``F_tip_y``) for the next start."""
-        if name not in INPUTS or name == "u":
-            raise PlantConfigError([f"{name!r} is not a constant input; choose from {INPUTS[1:]}"])
-        self.inputs[name] = float(value)
 
     # -- Plant protocol ----------------------------------------------
 

@@ -145,7 +145,7 @@ def test_draws_follow_their_distribution():
      ["bad.toml: vary (gains.Kc = -5, gains.F = 0.0001): gains: controller 'observer' takes gains"]),
     ("""[vary]\n"gains.Kc" = [-5.0, 80.0]\n""", ["bad.toml: vary (gains.Kc = -5): gains: Kc must be"]),
     ("""[vary]\ndt = [0.001, 0.0015]\n[scenario]\ncomm_step = 0.001\n""",
-     ["bad.toml: vary (dt = 0.0015): controller dt = 0.0015 s must be a whole multiple of the comm_step"]),
+     ["bad.toml: vary (dt = 0.0015): dt: 0.0015 s must be a whole multiple of comm_step = 0.001 s"]),
     ("""[vary]\nwind = [1.0]\n"plant.A" = {start = 1.0}\nDelta = {scales = ["plant.A"], values = [1.0]}\n""",
      ["bad.toml: vary.wind: 'wind' is not a [scenario] setting", "bad.toml: vary.plant.A: a range needs start, stop and num",
       "bad.toml: vary.Delta.scales: plant.A is varied twice"]),

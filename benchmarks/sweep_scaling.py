@@ -13,6 +13,8 @@ Prints (``--json``: one JSON object):
 - ``floor``: the FMU alone, ``FmuPlant.apply`` + ``advance`` per step with
   a constant moment (the doStep and the crossings into C), as simulated
   seconds per wall second: no closed loop through this FMU can be faster;
+- ``parts``: the observer-based controller's ``step`` and the sine's
+  ``sample`` alone, per call [us] (with the floor, most of a loop step);
 - ``overhead``: one study run as a worker does it (``sweep.execute``: run_scenario,
   the cached plant reset instead of re-instantiated, the row) against the
   loop alone, in percent; and a cold run (FMU extracted and instantiated);
@@ -115,6 +117,32 @@ def floor(duration: float, repeat: int) -> dict:
             best = min(best, time.perf_counter() - start)
             plant.stop()
     return {"sim_s_per_wall_s": duration / best, "step_us": best / steps * 1e6}
+
+
+def parts(repeat: int, steps: int = 20000) -> dict:
+    """Per-step cost of the controller's step and the reference's sample alone [us]."""
+    from softarm.control import make_controller
+    from softarm.control.base import Measurement
+    from softarm.model import nominal_parameters
+    from softarm.references import SineReference
+
+    controller = make_controller("observer", nominal_parameters(), dt=1e-3)
+    reference = SineReference()
+    ref = reference.sample(0.1)
+    m = Measurement(0.1, 0.2)
+    best_c = best_r = math.inf
+    for _ in range(repeat):
+        controller.reset()
+        step, sample = controller.step, reference.sample
+        start = time.perf_counter()
+        for k in range(steps):
+            step(k * 1e-3, m, ref)
+        best_c = min(best_c, time.perf_counter() - start)
+        start = time.perf_counter()
+        for k in range(steps):
+            sample(k * 1e-3)
+        best_r = min(best_r, time.perf_counter() - start)
+    return {"observer_step_us": best_c / steps * 1e6, "sine_sample_us": best_r / steps * 1e6}
 
 
 def overhead(duration: float, repeat: int) -> dict:
@@ -252,6 +280,7 @@ def main(argv=None) -> int:
         report["loop"] = {**loop, "scipy_lsoda": scipy,
                           "ratio_loop_over_scipy": loop["sim_s_per_wall_s"] / scipy["sim_s_per_wall_s"]}
         report["floor"] = floor(20.0, args.repeat)
+        report["parts"] = parts(args.repeat)
         report["loop"]["fraction_of_floor"] = loop["sim_s_per_wall_s"] / report["floor"]["sim_s_per_wall_s"]
         report["overhead"] = overhead(20.0, max(1, args.repeat // 2))
     if args.only in (None, "throughput"):

@@ -5,6 +5,7 @@
 :mod:`softarm.simulation.files` and :mod:`softarm.simulation.plots`.
 """
 
+import functools
 import platform
 import sys
 from pathlib import Path
@@ -29,8 +30,13 @@ def software_versions() -> Dict[str, str]:
     return versions
 
 
+@functools.lru_cache(maxsize=1)
 def git_commit() -> Optional[str]:
-    """The checkout's commit (``"<sha>"``, ``"<sha>-dirty"`` with local changes), or None outside one."""
+    """The checkout's commit (``"<sha>"``, ``"<sha>-dirty"`` with local changes), or None outside one.
+
+    Asked once per process (the code a process runs is the code it imported):
+    two ``git`` processes per run were most of a sweep's per-run overhead.
+    """
     import subprocess
 
     from softarm.paths import checkout_root

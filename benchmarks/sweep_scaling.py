@@ -251,12 +251,18 @@ def montecarlo(workers: int) -> dict:
             summary = table.summary()
     wall = time.perf_counter() - start
     by = {}
+    # Runs 0..499 are the observer on the 500 drawn plants, 500..999 the adaptive
+    # baseline on the same plants (controller is the outer grid, draws inner).
+    rmse_of = {r["run"]: r["rmse"] for r in table.rows if r["status"] == "completed"}
+    pairs = [(rmse_of[k], rmse_of[k + 500]) for k in range(500) if k in rmse_of and k + 500 in rmse_of]
+    worse = sum(1 for obs, ada in pairs if obs > ada)
     for controller in ("observer", "adaptive"):
         rmse = [r["rmse"] for r in table.rows if r["controller"] == controller and r["status"] == "completed"]
         by[controller] = {"runs": len(rmse), "rmse_mean": sum(rmse) / len(rmse), "rmse_max": max(rmse)}
     return {"runs": len(table.rows), "workers": workers, "wall_time_s": wall,
             "running_time_s": table.running_time_s, "runs_per_s": table.executed / table.running_time_s,
-            "completed": summary["completed"], "by_controller": by}
+            "completed": summary["completed"], "by_controller": by,
+            "observer_worse_than_adaptive": f"{worse} of {len(pairs)} plants"}
 
 
 def main(argv=None) -> int:

@@ -47,7 +47,7 @@ import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from statistics import NormalDist
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 
 import numpy as np
 
@@ -663,7 +663,7 @@ class _Checker:
 
     def every_run(self, study: Study) -> None:
         """Check each expanded run as the runner will build it (controller, scenario, FMU settings, chain)."""
-        from softarm.plants.fmu import FmuPlant, PlantConfigError
+        from softarm.plants.fmu import FmuPlant
 
         if not study.axes and study.samples:
             return
@@ -707,7 +707,6 @@ def _fmt(v) -> str:
 
 def _run_problems(settings: Mapping[str, Any], plant) -> List[str]:
     from softarm.control import make_controller
-    from softarm.model import PlantParameters
     from softarm.plants.fmu import PlantConfigError
 
     problems = []

@@ -27,7 +27,6 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-import sys
 import threading
 import time
 import uuid
@@ -36,8 +35,8 @@ from typing import Any, Dict, Iterable, List, Optional, Union
 
 import numpy as np
 
-from softarm.experiments.study import RunSpec, Study, StudyError, load_study, rig_config, scenario_of
-from softarm.experiments.results_table import ResultsFolder, StudyTable, row_columns
+from softarm.experiments.results_table import ResultsFolder, StudyTable
+from softarm.experiments.study import RunSpec, Study, load_study, rig_config, scenario_of
 
 from softarm.experiments.runner import run_scenario
 

@@ -132,3 +132,11 @@ class RigChain:
     def stop(self) -> None:
         """Stop the physics."""
         self.physics.stop()
+
+    def close(self) -> None:
+        """Stop, and release the physics plant (``close()`` when it has one)."""
+        close = getattr(self.physics, "close", None)
+        if close is not None:
+            close()
+        else:
+            self.physics.stop()

@@ -165,7 +165,9 @@ def execute(payload: dict, fmu_sha: str, keep_timeseries: bool = False) -> dict:
         return rig
 
     try:
-        result, _, _ = run_scenario(scenario, out_dir=None, plots=False, plant_factory=factory)
+        # report: silent (the study's own progress is the client's).
+        result, _, _ = run_scenario(scenario, out_dir=None, plots=False, plant_factory=factory,
+                                    report=_silent)
     except (ScenarioError, PlantConfigError, ValueError) as exc:
         row = _row(spec, INVALID, str(exc), None, time.perf_counter() - started, 0)
         return {"row": row, "data": None}
@@ -177,6 +179,10 @@ def execute(payload: dict, fmu_sha: str, keep_timeseries: bool = False) -> dict:
     status, message, metrics = _assess(result, spec)
     row = _row(spec, status, message, metrics, time.perf_counter() - started, result.steps)
     return {"row": row, "data": result.data if keep_timeseries else None}
+
+
+def _silent(line: str) -> None:
+    """Drop the runner's cost and progress lines."""
 
 
 def _assess(result, spec: RunSpec):

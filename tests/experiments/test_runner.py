@@ -13,9 +13,10 @@ import pytest
 from fmpy.util import read_csv
 
 from softarm.errors import ProblemsError
-from softarm.experiments import runner
+from softarm.experiments import cost, output, validity
 from softarm.experiments.cosim import main
-from softarm.experiments.runner import estimate_cost, run_scenario_outcome
+from softarm.experiments.cost import estimate_cost
+from softarm.experiments.runner import run_scenario_outcome
 from softarm.experiments.scenario import Scenario
 from support import REPO_ROOT
 
@@ -28,7 +29,7 @@ def headless(monkeypatch):
 
 
 def test_a_long_run_states_its_cost_and_reports_progress(tmp_path, monkeypatch):
-    monkeypatch.setattr(runner, "PROGRESS_EVERY_S", 0.0)
+    monkeypatch.setattr(cost, "PROGRESS_EVERY_S", 0.0)
     lines = []
     outcome = run_scenario_outcome(Scenario(duration=1.0), out_dir=tmp_path, plots=False, report=lines.append)
     assert outcome.result.completed
@@ -40,10 +41,10 @@ def test_a_long_run_states_its_cost_and_reports_progress(tmp_path, monkeypatch):
 
 
 def test_cost_estimate_counts_memory_and_file_size():
-    cost = estimate_cost(steps=1_000_000, columns=8, record_every=10)
-    assert cost.rows == 100_002
-    assert cost.memory_bytes == cost.rows * 8 * runner.BYTES_PER_VALUE_IN_MEMORY
-    assert cost.csv_bytes == cost.rows * 8 * runner.BYTES_PER_VALUE_IN_CSV
+    estimate = estimate_cost(steps=1_000_000, columns=8, record_every=10)
+    assert estimate.rows == 100_002
+    assert estimate.memory_bytes == estimate.rows * 8 * cost.BYTES_PER_VALUE_IN_MEMORY
+    assert estimate.csv_bytes == estimate.rows * 8 * cost.BYTES_PER_VALUE_IN_CSV
 
 
 def test_a_run_that_cannot_fit_is_refused_before_anything_is_written(tmp_path):
@@ -116,7 +117,7 @@ def test_leaving_the_valid_range_is_flagged(tmp_path):
     assert any("outside [-1.2, 1.2] rad" in w for w in outcome.warnings)
     meta = json.loads((tmp_path / "metadata.json").read_text())
     assert meta["warnings"] == outcome.warnings
-    assert "left the model's valid range" in runner._full_title("t", outcome.result, outcome.warnings)
+    assert "left the model's valid range" in output.full_title("t", outcome.result, outcome.warnings)
 
 
 def test_a_too_slow_controller_is_warned_about_before_the_run(tmp_path):
@@ -130,7 +131,7 @@ def test_a_too_slow_controller_is_warned_about_before_the_run(tmp_path):
     assert outcome.announced == 1
     from softarm.control import make_controller
 
-    assert runner.sample_rate_warnings(make_controller("observer", dt=0.001)) == []
+    assert validity.sample_rate_warnings(make_controller("observer", dt=0.001)) == []
 
 
 def test_a_duration_off_the_step_grid_is_warned_about(tmp_path):

@@ -130,7 +130,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 def _reporter(scenario: Scenario):
     """Cost and progress lines on stderr for long runs; the interrupt notice for every run."""
-    from softarm.experiments.runner import PROGRESS_AFTER_S, STEPS_PER_SECOND
+    from softarm.experiments.cost import PROGRESS_AFTER_S, STEPS_PER_SECOND
 
     long_run = scenario.steps / STEPS_PER_SECOND > PROGRESS_AFTER_S
 

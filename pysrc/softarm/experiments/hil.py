@@ -349,13 +349,14 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
     """
     from softarm.emulator.process import EmulatorProcess
     from softarm.experiments import runner
+    from softarm.experiments.output import prepare_output
     from softarm.rig.plant import RigPlant
     from softarm.rig.realtime import current_policy, frozen_heap
     from softarm.rig.safety import SignalGuard
     from softarm.simulation.live_recorder import LiveRecorder
     from softarm.simulation.recorder import BASE_COLUMNS
 
-    out_dir = runner.prepare_output(out_dir)
+    out_dir = prepare_output(out_dir)
     extra = {"out_dir": str(out_dir), "rig_config": config.to_dict(), "reference_name": reference_name,
              "mode": "emulator" if emulator else "rig", "scheduling_policy": current_policy()}
     with SignalGuard() as guard:

@@ -24,183 +24,22 @@ and does the rest, the same way for all of them:
 from __future__ import annotations
 
 import contextlib
-import math
-import os
-import shutil
-import signal
 import sys
-import threading
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, List, Optional
 
-import numpy as np
-
 from softarm.errors import Problem, ProblemsError
+from softarm.experiments.cost import PROGRESS_AFTER_S, Cost, LineStream, Progress, estimate_cost, free_disk, free_memory
+from softarm.experiments.interrupts import DeferringRecorder, InterruptGuard
+from softarm.experiments.output import full_title, prepare_output, save_data, save_plots
 from softarm.experiments.scenario import Scenario, ScenarioError
-from softarm.simulation.loop import COMPLETED, INTERRUPTED, RunResult, run_loop
-from softarm.simulation.recorder import BASE_COLUMNS, StreamedRecorder
+from softarm.experiments.validity import sample_rate_warnings, valid_range_warnings
+from softarm.simulation.loop import INTERRUPTED, RunResult, run_loop
+from softarm.simulation.recorder import BASE_COLUMNS, DecimatingRecorder, StreamedRecorder
 
-__all__ = ["OUTPUT_NAMES", "Cost", "RunOutcome", "build_scenario", "estimate_cost", "prepare_output",
-           "run_experiment", "run_scenario", "valid_range_warnings"]
-
-OUTPUT_NAMES = ("timeseries.csv", "live.csv", "metadata.json", "plots", "emulator_events.jsonl")
-"""What a run writes into its folder; an earlier run's copies are removed first (nothing else is)."""
-
-STEPS_PER_SECOND = 60_000.0
-"""Communication steps per wall-clock second assumed by the cost estimate before a run
-(the observer-based loop with streaming does about 100,000 on a 2-core machine)."""
-BYTES_PER_VALUE_IN_MEMORY = 16
-"""A recorded float64 held in a block, plus its copy when the run's array is assembled."""
-BYTES_PER_VALUE_IN_CSV = 21
-"""A float's shortest round-trip text with its separator, on average."""
-PROGRESS_AFTER_S = 5.0
-"""Runs estimated longer than this report their cost first and their progress as they go."""
-SAMPLED_LOOP_LIMIT = 1.5
-"""Largest ``controller.bandwidth * dt`` run without a warning; both controllers were
-measured to lose stability between 1.7 and 3.3 (see their ``bandwidth``)."""
-PROGRESS_EVERY_S = 2.0
-"""Wall-clock seconds between two progress lines."""
-PLOT_POINTS = 200_000
-"""Most points drawn per curve (longer runs are drawn decimated; the files keep every row)."""
-
-
-@dataclass
-class Cost:
-    """What a run will cost, estimated before it starts."""
-
-    steps: int
-    rows: int
-    seconds: float
-    memory_bytes: int
-    csv_bytes: int
-
-    def describe(self) -> str:
-        """One line: ``"20000 steps, about 0.3 s, 20001 rows (3.4 MB in memory, 3.4 MB of CSV)"``."""
-        return (f"{self.steps} steps, about {_duration(self.seconds)}, {self.rows} rows "
-                f"({_size(self.memory_bytes)} in memory, {_size(self.csv_bytes)} of CSV)")
-
-    def problems(self, free_memory: Optional[int], free_disk: Optional[int], record_every: int) -> List[Problem]:
-        """Why the run cannot fit on this machine (empty when it can)."""
-        found = []
-        fits = []
-        if free_memory is not None and self.memory_bytes > 0.8 * free_memory:
-            fits.append(self.memory_bytes / (0.8 * free_memory))
-            found.append(Problem("record_every", f"recording {self.rows} rows needs about "
-                                                 f"{_size(self.memory_bytes)}, more than the "
-                                                 f"{_size(free_memory)} of free memory"))
-        if free_disk is not None and self.csv_bytes > 0.9 * free_disk:
-            fits.append(self.csv_bytes / (0.9 * free_disk))
-            found.append(Problem("record_every", f"the time series would take about {_size(self.csv_bytes)}, "
-                                                 f"more than the {_size(free_disk)} free on the result disk"))
-        if found:
-            needed = int(math.ceil(record_every * max(fits) * 1.1))
-            found.append(Problem("record_every", f"record every {needed}th step or more "
-                                                 f"(--record-every {needed}), or shorten the run"))
-        return found
-
-
-def estimate_cost(steps: int, columns: int, record_every: int = 1) -> Cost:
-    """The :class:`Cost` of ``steps`` communication steps recording ``columns`` values per row."""
-    rows = steps // record_every + 2
-    return Cost(steps=steps, rows=rows, seconds=steps / STEPS_PER_SECOND,
-                memory_bytes=rows * columns * BYTES_PER_VALUE_IN_MEMORY,
-                csv_bytes=rows * columns * BYTES_PER_VALUE_IN_CSV)
-
-
-def _size(n: float) -> str:
-    for unit in ("bytes", "kB", "MB", "GB", "TB"):
-        if n < 1000 or unit == "TB":
-            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
-        n /= 1000.0
-    return f"{n:.1f} TB"
-
-
-def _duration(seconds: float) -> str:
-    if seconds < 120:
-        return f"{seconds:.1f} s"
-    if seconds < 7200:
-        return f"{seconds / 60:.0f} min"
-    return f"{seconds / 3600:.1f} h"
-
-
-def free_memory() -> Optional[int]:
-    """Available memory [bytes] (``MemAvailable``), or None where it cannot be read."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return None
-
-
-def free_disk(folder) -> Optional[int]:
-    """Free bytes on the disk that holds (or will hold) ``folder``."""
-    path = Path(folder).absolute()
-    while not path.exists() and path != path.parent:
-        path = path.parent
-    try:
-        return shutil.disk_usage(path).free
-    except OSError:
-        return None
-
-
-def prepare_output(out_dir) -> Path:
-    """The result folder, created; outputs of an earlier run in it removed.
-
-    Raises
-    ------
-    ProblemsError
-        When ``out_dir`` exists and is not a folder (a file, ``/dev/null``),
-        or cannot be created.
-    """
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ProblemsError([Problem("--out", f"{out} exists and is not a folder; give a folder for the results")])
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ProblemsError([Problem("--out", f"cannot create the result folder {out}: {exc.strerror}")]) from None
-    for name in OUTPUT_NAMES:
-        stale = out / name
-        if stale.is_dir() and not stale.is_symlink():
-            shutil.rmtree(stale)
-        elif stale.exists() or stale.is_symlink():
-            stale.unlink()
-    return out
-
-
-def sample_rate_warnings(controller) -> List[str]:
-    """A warning when the controller runs too slowly for its own closed loop."""
-    bandwidth = getattr(controller, "bandwidth", None)
-    dt = getattr(controller, "dt", None)
-    if bandwidth is None or dt is None or bandwidth * dt <= SAMPLED_LOOP_LIMIT:
-        return []
-    return [f"the controller samples at {1 / dt:g} Hz but its closed loop asks for {bandwidth:.4g} 1/s "
-            f"(bandwidth * dt = {bandwidth * dt:.2g} > {SAMPLED_LOOP_LIMIT:g}): the sampled loop is near or "
-            f"past its stability limit; use dt <= {SAMPLED_LOOP_LIMIT / bandwidth:.2g} s or lower the gains"]
-
-
-def valid_range_warnings(data: np.ndarray, moment_limit: Optional[float] = None) -> List[str]:
-    """Where a run left the range the model (and the actuators) are valid for."""
-    from softarm.model import VALID_Q_RANGE
-
-    notes = []
-    if len(data) == 0:
-        return notes
-    q = data["q"][np.isfinite(data["q"])]
-    if len(q) and (q.min() < VALID_Q_RANGE[0] or q.max() > VALID_Q_RANGE[1]):
-        notes.append(f"q reached [{q.min():.3g}, {q.max():.3g}] rad, outside [{VALID_Q_RANGE[0]:g}, "
-                     f"{VALID_Q_RANGE[1]:g}] rad where the model's M, G and K are valid (docs/model.md "
-                     "section 1)")
-    u = data["u"][np.isfinite(data["u"])]
-    if moment_limit is not None and len(u) and np.abs(u).max() > moment_limit:
-        notes.append(f"|u| reached {np.abs(u).max():.3g} N m, beyond the {moment_limit:.3g} N m the rig's "
-                     "actuators give (calibration.moment_gain times the 2.5 bar rating)")
-    return notes
+__all__ = ["RunOutcome", "build_scenario", "run_experiment", "run_scenario", "run_scenario_outcome",
+           "scenario_title"]
 
 
 @dataclass
@@ -238,71 +77,6 @@ class RunOutcome:
             kept = ", ".join(str(p) for p in self.files.values()) or "nothing"
             text += f"; saving was interrupted, kept: {kept}"
         return text
-
-
-class _InterruptGuard:
-    """SIGINT and SIGTERM as the runner wants them, in the main thread.
-
-    While the loop runs (and before), a signal raises ``KeyboardInterrupt``
-    at once, so the loop stops and keeps its rows. While the essential files
-    are saved (the time series moved into place, the metadata), signals are
-    only counted: those steps are short and must not be cut. While the plots
-    are drawn, a signal raises again, and the plots are given up. Elsewhere
-    than in the main thread the guard does nothing.
-    """
-
-    def __init__(self, enabled: bool = True):
-        self.enabled = enabled and threading.current_thread() is threading.main_thread()
-        self.signals = 0
-        self.raising = True
-        self._previous = {}
-
-    def __enter__(self):
-        if self.enabled:
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self._previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def __exit__(self, *exc_info):
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
-        self._previous.clear()
-
-    def _handle(self, signum, frame):
-        self.signals += 1
-        if self.raising:
-            raise KeyboardInterrupt(signal.Signals(signum).name)
-
-    @contextlib.contextmanager
-    def deferred(self):
-        """Count signals instead of raising while the block runs."""
-        previous, self.raising = self.raising, False
-        try:
-            yield
-        finally:
-            self.raising = previous
-
-
-class Progress:
-    """Reports ``t = 12/20 s (60 %), 3 s so far, about 2 s left`` at most every ``interval_s``."""
-
-    def __init__(self, duration: float, stream=None, interval_s: Optional[float] = None):
-        self.duration = duration
-        self.stream = stream if stream is not None else sys.stderr
-        self.interval_s = PROGRESS_EVERY_S if interval_s is None else interval_s
-        self._start = time.monotonic()
-        self._last = self._start
-
-    def __call__(self, t: float) -> None:
-        now = time.monotonic()
-        if now - self._last < self.interval_s or self.duration <= 0:
-            return
-        self._last = now
-        done = min(max(t / self.duration, 0.0), 1.0)
-        elapsed = now - self._start
-        left = elapsed * (1 - done) / done if done > 0 else math.inf
-        print(f"  t = {t:.6g}/{self.duration:g} s ({100 * done:.0f} %), {_duration(elapsed)} so far, "
-              f"about {_duration(left)} left", file=self.stream, flush=True)
 
 
 def run_experiment(plant, controller, reference, duration: float, *, out_dir=None, plots: bool = True,
@@ -383,7 +157,7 @@ def run_experiment(plant, controller, reference, duration: float, *, out_dir=Non
     for note in notes:
         say(f"warning: {note}")
     announced = len(notes)
-    progress = Progress(duration, stream=_LineStream(say)) if long_run or report is not None else None
+    progress = Progress(duration, stream=LineStream(say)) if long_run or report is not None else None
 
     live = None
     if recorder is None and out is not None and stream:
@@ -392,7 +166,7 @@ def run_experiment(plant, controller, reference, duration: float, *, out_dir=Non
     elif recorder is not None:
         live = getattr(recorder, "stream_path", None)
     elif record_every > 1:
-        recorder = _DecimatingRecorder(columns, record_every)
+        recorder = DecimatingRecorder(columns, record_every)
     else:
         from softarm.simulation.recorder import Recorder
 
@@ -401,11 +175,11 @@ def run_experiment(plant, controller, reference, duration: float, *, out_dir=Non
     if out is not None:
         write_json(out / "metadata.json", {**base_meta, "time_series": live.name if live else None})
 
-    with _InterruptGuard(enabled=sigterm_as_interrupt) as guard:
+    with InterruptGuard(enabled=sigterm_as_interrupt) as guard:
         with contextlib.ExitStack() as stack:
             if loop_context is not None:
                 stack.enter_context(loop_context())
-            result = run_loop(plant, controller, reference, duration, recorder=_Deferring(recorder, guard))
+            result = run_loop(plant, controller, reference, duration, recorder=DeferringRecorder(recorder, guard))
         with guard.deferred():
             if result.stop_reason == INTERRUPTED and out is not None:
                 series = live.name if live is not None else "timeseries.csv"
@@ -419,122 +193,14 @@ def run_experiment(plant, controller, reference, duration: float, *, out_dir=Non
                                 duration=duration, extra=extra)
             if out is None:
                 return RunOutcome(result, meta, {}, notes, cost=cost, announced=announced)
-            files = _save_data(out, result, meta, live)
+            files = save_data(out, result, meta, live)
         skipped = guard.signals > (1 if result.stop_reason == INTERRUPTED else 0)
         if plots and len(result.data) > 1 and not skipped:
             try:
-                files.update(_save_plots(out, result, meta, plant_parameters, _full_title(title, result, notes)))
+                files.update(save_plots(out, result, meta, plant_parameters, full_title(title, result, notes)))
             except KeyboardInterrupt:
                 skipped = True
     return RunOutcome(result, meta, files, notes, save_interrupted=skipped, cost=cost, announced=announced)
-
-
-class _Deferring:
-    """The recorder, closed with signals deferred (an interrupt must not cut the last rows)."""
-
-    def __init__(self, recorder, guard: _InterruptGuard):
-        self._recorder = recorder
-        self._guard = guard
-        self.columns = recorder.columns
-        self.append = recorder.append
-
-    def last_time(self):
-        return self._recorder.last_time()
-
-    def close(self) -> None:
-        with self._guard.deferred():
-            self._recorder.close()
-
-    def to_array(self):
-        return self._recorder.to_array()
-
-
-def _save_data(out: Path, result: RunResult, meta: dict, live) -> Dict[str, Path]:
-    """Move the streamed time series into place (or write it), then the final metadata."""
-    from softarm.simulation.files import write_csv, write_json
-
-    csv = out / "timeseries.csv"
-    if live is not None and Path(live).is_file():
-        os.replace(live, csv)  # the streamed file is complete once the recorder closed
-    else:
-        write_csv(csv, result.data)
-    meta["files"] = {"csv": csv.name, "json": "metadata.json"}
-    meta["time_series"] = csv.name
-    return {"csv": csv, "json": write_json(out / "metadata.json", meta)}
-
-
-def _save_plots(out: Path, result: RunResult, meta: dict, plant_parameters, title: str) -> Dict[str, Path]:
-    """The plots (long runs drawn decimated), then the metadata naming them."""
-    from softarm.simulation.files import write_json
-    from softarm.simulation.plots import plot_run
-
-    data = result.data
-    if len(data) > PLOT_POINTS:
-        data = data[:: int(math.ceil(len(data) / PLOT_POINTS))]
-    drawn = plot_run(data, out / "plots", parameters=plant_parameters, title=title)
-    meta["files"].update({k: str(Path(v).relative_to(out)) for k, v in drawn.items()})
-    write_json(out / "metadata.json", meta)
-    return dict(drawn)
-
-
-def _full_title(title: str, result: RunResult, notes: List[str]) -> str:
-    parts = [title] if title else []
-    if result.stop_reason == INTERRUPTED:
-        parts.insert(0, f"INTERRUPTED at t = {result.fault_time or 0:.4g} s")
-    elif result.stop_reason != COMPLETED:
-        parts.insert(0, f"STOPPED ({result.stop_reason}) at t = {result.fault_time or 0:.4g} s")
-    if any("valid" in n for n in notes):
-        parts.append("left the model's valid range")
-    parts.append(f"RMSE {result.metrics.rmse:.3g} rad")
-    return "; ".join(parts)
-
-
-class _LineStream:
-    """A file-like ``write`` that forwards whole lines to ``say``."""
-
-    def __init__(self, say):
-        self._say = say
-
-    def write(self, text: str) -> None:
-        text = text.rstrip("\n")
-        if text:
-            self._say(text)
-
-    def flush(self) -> None:
-        pass
-
-
-class _DecimatingRecorder:
-    """In-memory recorder keeping one row in ``every`` (and the last)."""
-
-    def __init__(self, columns, every: int):
-        from softarm.simulation.recorder import Recorder
-
-        self._inner = Recorder(columns)
-        self.columns = self._inner.columns
-        self._every = every
-        self._count = 0
-        self._skipped = None
-
-    def append(self, row) -> None:
-        if self._count % self._every == 0:
-            self._inner.append(row)
-            self._skipped = None
-        else:
-            self._skipped = row
-        self._count += 1
-
-    def last_time(self):
-        return self._skipped[0] if self._skipped is not None else self._inner.last_time()
-
-    def close(self) -> None:
-        if self._skipped is not None:
-            self._inner.append(self._skipped)
-            self._skipped = None
-        self._inner.close()
-
-    def to_array(self):
-        return self._inner.to_array()
 
 
 # -- co-simulated scenarios -------------------------------------------------

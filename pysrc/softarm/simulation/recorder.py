@@ -253,3 +253,34 @@ class StreamedRecorder:
             return np.zeros(0, dtype=dtype)
         plain = np.ascontiguousarray(np.concatenate(parts))
         return plain.view(dtype).reshape(-1)
+
+
+class DecimatingRecorder:
+    """In-memory recorder keeping one row in ``every`` (and the last)."""
+
+    def __init__(self, columns, every: int):
+        self._inner = Recorder(columns)
+        self.columns = self._inner.columns
+        self._every = every
+        self._count = 0
+        self._skipped = None
+
+    def append(self, row) -> None:
+        if self._count % self._every == 0:
+            self._inner.append(row)
+            self._skipped = None
+        else:
+            self._skipped = row
+        self._count += 1
+
+    def last_time(self):
+        return self._skipped[0] if self._skipped is not None else self._inner.last_time()
+
+    def close(self) -> None:
+        if self._skipped is not None:
+            self._inner.append(self._skipped)
+            self._skipped = None
+        self._inner.close()
+
+    def to_array(self):
+        return self._inner.to_array()

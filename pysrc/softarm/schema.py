@@ -28,7 +28,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from softarm.errors import Problem
 
-__all__ = ["Setting", "check_section", "check_value", "defaults", "setting", "setting_of", "unknown_keys"]
+__all__ = ["Setting", "check_fields", "check_section", "check_value", "defaults", "same_as", "setting", "setting_of",
+           "unknown_keys"]
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,28 @@ def setting(default: Any = MISSING, *, default_factory: Any = MISSING, **declare
     if default_factory is not MISSING:
         return field(default_factory=default_factory, metadata=metadata)
     return field(default=default, metadata=metadata)
+
+
+def same_as(cls, name: str, default: Any = MISSING) -> Any:
+    """A field declared like ``cls.name`` (its setting and, unless given, its default).
+
+    An adapter's own settings use it to take the rules of the configuration
+    key they stand for, so a value is judged the same in both places.
+    """
+    source = next(f for f in dataclasses.fields(cls) if f.name == name)
+    if default is MISSING:
+        default = source.default
+    return field(default=default, metadata=dict(source.metadata))
+
+
+def check_fields(obj, skip: Sequence[str] = ()) -> List[Problem]:
+    """Every field of dataclass instance ``obj`` checked against its declared setting."""
+    problems: List[Problem] = []
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        if f.name not in skip:
+            check_value(f.name, getattr(obj, f.name), hints[f.name], setting_of(f), problems)
+    return problems
 
 
 def setting_of(f: dataclasses.Field) -> Setting:

@@ -125,7 +125,9 @@ def test_bad_geometry_lists_every_problem():
     with pytest.raises(ValueError) as info:
         ChamberGeometry(moment_gain=-1.0, p_max=3.0, offsets=(0.0, 0.0), chamber_angles_deg=(0, 120))
     text = str(info.value)
-    for fragment in ("moment_gain", "p_max must be in (0, 2.5]", "offsets", "chamber_angles_deg"):
+    # The configuration's rules and locations (softarm.rig.config), not a copy of them.
+    for fragment in ("calibration.moment_gain: must be in (0, 1]", "limits.p_max: must be in (0, 2.5] [bar]",
+                     "calibration.offsets: must be a list of 3 numbers", "calibration.chamber_angles_deg"):
         assert fragment in text
     with pytest.raises(ValueError, match="do not balance"):
         ChamberGeometry(moment_gain=1e-3, p_max=2.0, chamber_angles_deg=(0, 90, 180))

@@ -68,7 +68,9 @@ def test_each_bad_setting_has_its_own_message_and_nothing_is_opened(monkeypatch)
     problems = settings.problems()
     fields = [p.split(":")[0] for p in problems]
     assert fields == ["port", "baud", "backend", "port_handle", "rom_path", "reply", "frame_rate",
-                      "reply_timeout", "reset_timeout", "poll_period", "max_bad_replies"]
+                      "poll_period", "reply_timeout", "reset_timeout", "max_bad_replies"]
+    # The same rule as the configuration's ports.tracker_baud (the rates NDI COMM can set).
+    assert "must be one of 9600, 14400, 19200, 38400, 57600, 115200, 921600, 1228739" in problems[1]
     with pytest.raises(ValueError) as err:
         AuroraTracker(settings)
     assert all(p in str(err.value) for p in problems)

@@ -13,8 +13,7 @@ from __future__ import annotations
 
 import math
 import os
-import typing
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Union
 
@@ -22,7 +21,7 @@ from softarm.control.registry import CONTROLLERS
 from softarm.errors import Problem, ProblemsError
 from softarm.paths import plant_fmu
 from softarm.plants.fmu import TIP_LOAD_DIRECTIONS
-from softarm.schema import check_value, setting, setting_of
+from softarm.schema import check_fields, setting
 
 __all__ = ["REFERENCE_NAMES", "Scenario", "ScenarioError", "controller_names"]
 
@@ -111,11 +110,7 @@ class Scenario:
 
     def problems(self) -> List[Problem]:
         """Everything wrong with the settings (not the FMU), each located by its field name."""
-        found: List[Problem] = []
-        hints = typing.get_type_hints(type(self))
-        for f in fields(self):
-            if f.name != "fmu":
-                check_value(f.name, getattr(self, f.name), hints[f.name], setting_of(f), found)
+        found: List[Problem] = check_fields(self, skip=("fmu",))
         if self.controller not in CONTROLLERS and isinstance(self.controller, str) and self.controller.strip():
             found.append(Problem("controller", f"unknown controller {self.controller!r}; choose from "
                                                f"{', '.join(CONTROLLERS)}"))

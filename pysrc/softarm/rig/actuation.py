@@ -22,7 +22,9 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
-from .config import P_MAX_HARDWARE, RigConfig
+from softarm.errors import ProblemsError
+from softarm.rig.config import (P_MAX_HARDWARE, RigConfig, balance_problems, check_values,  # noqa: F401
+                                offset_problems)
 
 
 class ChamberGeometry:
@@ -45,25 +47,18 @@ class ChamberGeometry:
     def __init__(self, moment_gain: float, p_max: float,
                  offsets: Sequence[float] = (0.0, 0.0, 0.0), plane_angle_deg: float = 0.0,
                  chamber_angles_deg: Sequence[float] = (0.0, 120.0, 240.0)):
-        problems = []
-        if not (math.isfinite(moment_gain) and moment_gain > 0):
-            problems.append(f"moment_gain must be positive and finite, not {moment_gain!r}")
-        if not (math.isfinite(p_max) and 0 < p_max <= P_MAX_HARDWARE):
-            problems.append(f"p_max must be in (0, {P_MAX_HARDWARE}] bar, not {p_max!r}")
-        if len(offsets) != 3 or not all(math.isfinite(o) and 0 <= o < p_max for o in offsets):
-            problems.append(f"offsets must be 3 values in [0, p_max) bar, not {tuple(offsets)!r}")
-        if len(chamber_angles_deg) != 3:
-            problems.append(f"chamber_angles_deg must have 3 values, not {tuple(chamber_angles_deg)!r}")
-        if not math.isfinite(plane_angle_deg):
-            problems.append(f"plane_angle_deg must be finite, not {plane_angle_deg!r}")
+        # The configuration's own rules (softarm.rig.config), so both accept the same values.
+        problems = check_values({"calibration.moment_gain": moment_gain, "limits.p_max": p_max,
+                                 "calibration.offsets": tuple(offsets),
+                                 "calibration.plane_angle_deg": plane_angle_deg,
+                                 "calibration.chamber_angles_deg": tuple(chamber_angles_deg)})
+        if not problems:
+            problems = offset_problems(offsets, p_max) + balance_problems(chamber_angles_deg)
         if problems:
-            raise ValueError("; ".join(problems))
+            raise ProblemsError(problems, "chamber geometry")
         angles = np.radians(np.asarray(chamber_angles_deg, dtype=float))
         self.directions = np.column_stack((np.cos(angles), np.sin(angles)))
         """Unit bending direction of each chamber, shape (3, 2)."""
-        if np.linalg.norm(self.directions.sum(axis=0)) > 1e-6:
-            raise ValueError(f"chamber_angles_deg {tuple(chamber_angles_deg)} do not balance: "
-                             "their unit vectors must sum to zero")
         self.moment_gain = float(moment_gain)
         self.p_max = float(p_max)
         self.offsets = np.asarray(offsets, dtype=float)

@@ -20,6 +20,7 @@ import copy
 import dataclasses
 import difflib
 import math
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
@@ -27,7 +28,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 from softarm.control.registry import CONTROLLERS
 from softarm.errors import Problem, ProblemsError
 from softarm.rig.protocols.ndi import BAUD_CODES
-from softarm.schema import check_section, setting
+from softarm.schema import check_section, check_value, setting, setting_of
 from softarm.tomlcompat import tomllib
 
 P_MAX_HARDWARE = 2.5
@@ -266,11 +267,7 @@ def _check_consistency(v: Dict[str, Dict[str, Any]]) -> List[Problem]:
     if lim["angle_min"] is not None and lim["angle_max"] is not None and lim["angle_min"] >= lim["angle_max"]:
         add("limits.angle_max", f"must be above limits.angle_min ({_fmt(lim['angle_min'])} rad), "
                                   f"not {_fmt(lim['angle_max'])}")
-    if lim["p_max"] is not None and cal["offsets"] is not None:
-        for i, offset in enumerate(cal["offsets"]):
-            if offset >= lim["p_max"]:
-                add(f"calibration.offsets[{i}]", f"{_fmt(offset)} bar leaves no pressure range below "
-                                                   f"limits.p_max = {_fmt(lim['p_max'])} bar")
+    found += offset_problems(cal["offsets"], lim["p_max"])
     if lim["heartbeat_period"] is not None and lim["watchdog_timeout"] is not None \
             and lim["heartbeat_period"] > 0.5 * lim["watchdog_timeout"]:
         add("limits.heartbeat_period", f"{_fmt(lim['heartbeat_period'])} s is more than half of "
@@ -293,15 +290,45 @@ def _check_consistency(v: Dict[str, Dict[str, Any]]) -> List[Problem]:
         if rates["tracker_hz"] is not None and rates["tracker_hz"] > rates["control_hz"]:
             add("rates.tracker_hz", f"{_fmt(rates['tracker_hz'])} Hz is faster than rates.control_hz "
                                       f"({_fmt(rates['control_hz'])} Hz); frames would be dropped")
-    angles = cal["chamber_angles_deg"]
-    if angles is not None:
-        ux = sum(math.cos(math.radians(a)) for a in angles)
-        uy = sum(math.sin(math.radians(a)) for a in angles)
-        if math.hypot(ux, uy) > 1e-6:
-            add("calibration.chamber_angles_deg", f"{list(angles)} do not balance (their unit vectors "
-                                                    "must sum to zero, e.g. [0, 120, 240]): equal pressure "
-                                                    "on all chambers would bend the arm")
+    found += balance_problems(cal["chamber_angles_deg"])
     return found
+
+
+def offset_problems(offsets, p_max) -> List[Problem]:
+    """Each chamber's dead-band offset must leave a pressure range below ``p_max``."""
+    if offsets is None or p_max is None:
+        return []
+    return [Problem(f"calibration.offsets[{i}]", f"{_fmt(offset)} bar leaves no pressure range below "
+                                                 f"limits.p_max = {_fmt(p_max)} bar")
+            for i, offset in enumerate(offsets) if offset >= p_max]
+
+
+def balance_problems(angles) -> List[Problem]:
+    """The chambers' unit vectors must sum to zero, so equal pressures bend nothing."""
+    if angles is None:
+        return []
+    ux = sum(math.cos(math.radians(a)) for a in angles)
+    uy = sum(math.sin(math.radians(a)) for a in angles)
+    if math.hypot(ux, uy) <= 1e-6:
+        return []
+    return [Problem("calibration.chamber_angles_deg", f"{list(angles)} do not balance (their unit vectors "
+                                                      "must sum to zero, e.g. [0, 120, 240]): equal pressure "
+                                                      "on all chambers would bend the arm")]
+
+
+def check_values(values: Mapping[str, Any]) -> List[Problem]:
+    """``{"limits.p_max": 2.0, ...}`` checked against the declared keys, one problem per bad value.
+
+    For adapters built without a whole configuration (library use, tests):
+    they accept exactly what the configuration would.
+    """
+    problems: List[Problem] = []
+    for dotted, value in values.items():
+        section, _, key = dotted.partition(".")
+        cls = _SECTIONS[section]
+        f = next(f for f in dataclasses.fields(cls) if f.name == key)
+        check_value(dotted, value, typing.get_type_hints(cls)[key], setting_of(f), problems)
+    return problems
 
 
 def validate_config(data: Mapping[str, Any]) -> List[ConfigProblem]:

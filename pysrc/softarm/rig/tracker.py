@@ -26,6 +26,7 @@ installed and pyserial otherwise.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 import threading
@@ -36,7 +37,10 @@ from typing import Callable, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
+from softarm.errors import Problem
+from softarm.rig.config import PortsConfig, RatesConfig, TrackerConfig
 from softarm.rig.protocols import ndi
+from softarm.schema import check_fields, same_as, setting
 from .tracker_backends import BackendError, NdicapiBackend, SerialBackend
 
 CHECK_LINK = ("check that the Aurora System Control Unit is switched on, that the serial/USB cable "
@@ -99,58 +103,46 @@ class TrackerError(RuntimeError):
 
 @dataclass(frozen=True)
 class TrackerSettings:
-    """What :class:`AuroraTracker` needs; :meth:`problems` checks it without any I/O."""
+    """What :class:`AuroraTracker` needs; :meth:`problems` checks it without any I/O.
 
-    port: str
+    The fields that are configuration keys take their rules from there
+    (:mod:`softarm.rig.config`), so the tracker accepts exactly what the
+    configuration does.
+    """
+
+    port: str = same_as(PortsConfig, "tracker_port")
     """pyserial URL or device path of the tracker (the only port ever opened)."""
-    baud: int = 115200
+    baud: int = same_as(PortsConfig, "tracker_baud")
     """Baud rate set with COMM after the 9600-baud handshake."""
-    backend: str = "auto"
+    backend: str = same_as(TrackerConfig, "backend")
     """``"auto"``, ``"pyserial"`` or ``"ndicapi"``."""
-    port_handle: int = 0
+    port_handle: int = same_as(TrackerConfig, "port_handle")
     """Port handle to report; 0 takes the first enabled one."""
-    rom_path: str = ""
+    rom_path: str = same_as(TrackerConfig, "rom_path")
     """Tool definition (SROM) file to load with PHRQ/PVWR; empty for wired sensors."""
-    reply: str = "bx"
+    reply: str = setting("bx", choices=("bx", "tx"))
     """``"bx"`` (binary replies) or ``"tx"`` (text replies)."""
-    frame_rate: float = 40.0
+    frame_rate: float = same_as(RatesConfig, "tracker_hz")
     """Tracker frame rate [Hz]."""
-    poll_period: float = 0.0
+    poll_period: float = setting(0.0, unit="s", ge=0.0, le=1.0, hint="0 means half a frame period")
     """Reader poll period [s]; 0 means half a frame period."""
-    reply_timeout: float = 0.5
+    reply_timeout: float = setting(0.5, unit="s", ge=0.01, le=60.0)
     """Longest wait for one reply [s]."""
-    reset_timeout: float = 7.0
+    reset_timeout: float = setting(7.0, unit="s", ge=0.1, le=60.0)
     """Longest wait for RESET after a serial break [s]."""
-    max_bad_replies: int = 3
+    max_bad_replies: int = setting(3, ge=0, le=100)
     """Corrupted replies in a row tolerated by the reader before it fails."""
 
     def problems(self) -> List[str]:
         """Every problem with these settings, each prefixed by the field name."""
-        found = []
-        if not isinstance(self.port, str) or not self.port.strip():
-            found.append("port: give the tracker's serial port (e.g. /dev/ttyUSB0 or socket://host:port)")
-        if self.baud not in ndi.CODE_FOR_BAUD:
-            found.append(f"baud: {self.baud!r} cannot be set with NDI COMM; use one of {sorted(ndi.CODE_FOR_BAUD)}")
-        if self.backend not in ("auto", "pyserial", "ndicapi"):
-            found.append(f"backend: {self.backend!r} is not 'auto', 'pyserial' or 'ndicapi'")
-        elif self.backend == "ndicapi" and isinstance(self.port, str) and "://" in self.port:
-            found.append(f"backend: ndicapi opens device paths only, not the URL {self.port!r}; use 'pyserial'")
-        if not (isinstance(self.port_handle, int) and 0 <= self.port_handle <= 0xFF):
-            found.append(f"port_handle: {self.port_handle!r} is not an integer in [0, 255]")
-        if self.rom_path and not Path(self.rom_path).is_file():
-            found.append(f"rom_path: no tool definition file at {self.rom_path!r}")
-        if self.reply not in ("bx", "tx"):
-            found.append(f"reply: {self.reply!r} is not 'bx' or 'tx'")
-        for name, low, high in (("frame_rate", 1.0, 1000.0), ("reply_timeout", 0.01, 60.0),
-                                ("reset_timeout", 0.1, 60.0)):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and low <= value <= high):
-                found.append(f"{name}: {value!r} is outside [{low:g}, {high:g}]")
-        if not (isinstance(self.poll_period, (int, float)) and 0.0 <= self.poll_period <= 1.0):
-            found.append(f"poll_period: {self.poll_period!r} s is outside [0, 1] (0 = half a frame)")
-        if not (isinstance(self.max_bad_replies, int) and 0 <= self.max_bad_replies <= 100):
-            found.append(f"max_bad_replies: {self.max_bad_replies!r} is not an integer in [0, 100]")
-        return found
+        found = check_fields(self)
+        if self.backend == "ndicapi" and isinstance(self.port, str) and "://" in self.port:
+            found.append(Problem("backend", f"ndicapi opens device paths only, not the URL {self.port!r}; "
+                                            "use 'pyserial'"))
+        if isinstance(self.rom_path, str) and self.rom_path and not Path(self.rom_path).is_file():
+            found.append(Problem("rom_path", f"no tool definition file at {self.rom_path!r}"))
+        order = [f.name for f in dataclasses.fields(self)]
+        return [str(p) for p in sorted(found, key=lambda p: order.index(p.location.split("[")[0]))]
 
     def resolved_backend(self) -> str:
         """The backend ``"auto"`` stands for on this machine."""

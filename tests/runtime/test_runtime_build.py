@@ -49,14 +49,14 @@ def test_helpers_reject_bad_arguments():
 
 def test_compile_flags_per_platform():
     assert runtime.compile_flags("linux64") == ["-std=c99", "-O2", "-shared", "-fPIC",
-                                                "-fvisibility=hidden"]
+                                                "-fvisibility=hidden", "-DSOFTARM_GLIBC_BASELINE"]
     assert runtime.compile_flags("x86_64-windows") == ["-std=c99", "-O2", "-shared",
                                                        "-static-libgcc"]
     assert runtime.compiler("win64") == "x86_64-w64-mingw32-gcc"
     assert runtime.binary_suffix("x86_64-linux") == ".so"
     command = runtime.build_command("linux64", ["a.c", "b.c"], ["inc"], "out.so", ["-Wall"])
     assert command == ["gcc", "-std=c99", "-O2", "-shared", "-fPIC", "-fvisibility=hidden",
-                       "-Wall", "-Iinc", "a.c", "b.c", "-o", "out.so", "-lm"]
+                       "-DSOFTARM_GLIBC_BASELINE", "-Wall", "-Iinc", "a.c", "b.c", "-o", "out.so", "-lm"]
 
 
 def test_log_categories_match_the_c_table():

@@ -23,6 +23,9 @@ CASADI_FILE = "model_casadi"
 
 _PREFIX = "softarm_model_"
 
+BASELINE_INCLUDE = '#include "glibc_baseline.h" /* libm symbol versions of glibc 2.17 */\n'
+"""First line of the CasADi-generated C file (see ``runtime/glibc_baseline.h``)."""
+
 
 def model_functions(ode: ExplicitOde) -> list[ca.Function]:
     """The CasADi functions behind MODEL_INFO, all with dense outputs."""
@@ -47,8 +50,12 @@ def casadi_sources(functions: list[ca.Function]) -> dict[str, str]:
         generator.add(function)
     with tempfile.TemporaryDirectory() as folder:
         generator.generate(folder + "/")
-        return {name: (Path(folder) / name).read_text()
-                for name in (CASADI_FILE + ".c", CASADI_FILE + ".h")}
+        texts = {name: (Path(folder) / name).read_text()
+                 for name in (CASADI_FILE + ".c", CASADI_FILE + ".h")}
+    # The generated code calls pow (and may call exp, log): bind them to the
+    # symbol versions of the glibc 2.17 baseline, as the runtime does.
+    texts[CASADI_FILE + ".c"] = BASELINE_INCLUDE + texts[CASADI_FILE + ".c"]
+    return texts
 
 
 def c_string(text: str) -> str:

@@ -21,7 +21,7 @@ RUNTIME_DIR = Path(__file__).resolve().parent
 
 # The code shared by both FMI versions, in build order.
 _COMMON_SOURCES = ("instance.c", "variables.c", "solver.c", "snapshot.c")
-_COMMON_HEADERS = ("model.h", "instance.h", "solver.h", "snapshot.h")
+_COMMON_HEADERS = ("model.h", "glibc_baseline.h", "instance.h", "solver.h", "snapshot.h")
 
 _FMI_HEADERS = {
     2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
@@ -42,7 +42,9 @@ _COMMON_FLAGS = ("-std=c99", "-O2", "-shared")
 _PLATFORM_FLAGS = {
     # Hidden visibility: only the FMI functions (marked FMI2_Export /
     # FMI3_Export by the official headers) are exported from the .so.
-    "linux64": ("-fPIC", "-fvisibility=hidden"),
+    # SOFTARM_GLIBC_BASELINE: libm calls bound to the glibc 2.17 symbol
+    # versions (glibc_baseline.h; needs -lm on the link line, given below).
+    "linux64": ("-fPIC", "-fvisibility=hidden", "-DSOFTARM_GLIBC_BASELINE"),
     # __declspec(dllexport) on the FMI functions makes the DLL export only
     # them; static libgcc keeps the DLL free of MinGW runtime DLLs.
     "win64": ("-static-libgcc",),
@@ -152,7 +154,8 @@ def compile_flags(platform: str) -> list[str]:
     -------
     list of str
         Flags that go before the source files, e.g. for linux64
-        ``["-std=c99", "-O2", "-shared", "-fPIC", "-fvisibility=hidden"]``.
+        ``["-std=c99", "-O2", "-shared", "-fPIC", "-fvisibility=hidden",
+        "-DSOFTARM_GLIBC_BASELINE"]``.
         The libraries from :func:`link_libraries` go after the sources.
     """
     name = _platform(platform)

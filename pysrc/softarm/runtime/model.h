@@ -18,6 +18,8 @@
 #ifndef SOFTARM_MODEL_H
 #define SOFTARM_MODEL_H
 
+#include "glibc_baseline.h" /* libm symbol versions of the glibc 2.17 baseline */
+
 #ifdef __cplusplus
 extern "C" {
 #endif

@@ -1,21 +1,21 @@
 within SoftArm;
 model Plant
   "One-segment soft manipulator with hysteretic elasticity (Dias, Chen, Franco 2026, eq. 1)"
-  parameter SoftArm.Types.Length L = 0.056 "Segment length";
-  parameter SoftArm.Types.Mass m = 0.006 "Segment mass";
+  parameter SoftArm.Types.Length L(min=0) = 0.056 "Segment length";
+  parameter SoftArm.Types.Mass m(min=0) = 0.006 "Segment mass";
   parameter SoftArm.Types.Acceleration g = 9.81
     "Gravitational acceleration (along the undeformed, hanging axis)";
-  parameter SoftArm.Types.RotationalDampingConstant D = 1.91e-5
+  parameter SoftArm.Types.RotationalDampingConstant D(min=0) = 1.91e-5
     "Viscous bending damping";
-  parameter SoftArm.Types.DimensionlessRatio alpha = 0.62
+  parameter SoftArm.Types.DimensionlessRatio alpha(min=0, max=1) = 0.62
     "Share of the non-hysteretic elastic moment, 0 < alpha < 1";
-  parameter SoftArm.Types.DimensionlessRatio A = 0.15
+  parameter SoftArm.Types.DimensionlessRatio A(min=0) = 0.15
     "Bouc-Wen gain of the rate term (A > 0)";
-  parameter SoftArm.Types.DimensionlessRatio beta = 0.98
+  parameter SoftArm.Types.DimensionlessRatio beta(min=0) = 0.98
     "Bouc-Wen coefficient of the |qd|*|z|^(n-1)*z term";
-  parameter SoftArm.Types.DimensionlessRatio gamma = 0.25
+  parameter SoftArm.Types.DimensionlessRatio gamma(min=0) = 0.25
     "Bouc-Wen coefficient of the qd*|z|^n term";
-  parameter SoftArm.Types.DimensionlessRatio n = 3
+  parameter SoftArm.Types.DimensionlessRatio n(min=0) = 3
     "Bouc-Wen exponent, a real number n > 0";
   parameter SoftArm.Types.RotationalSpringConstant k[6] = {0.91e-4, 21e-4,
     21e-4, 18e-4, 7.3e-4, 1.2e-4}
@@ -39,11 +39,11 @@ model Plant
   SoftArm.Interfaces.RealInput F_tip_y(unit="N", start=0)
     "Tip force along the undeformed, hanging axis (base to tip, with gravity)"
     annotation (Placement(transformation(extent={{-140,-100},{-100,-60}})));
-  SoftArm.Interfaces.RealOutput q(unit="rad") "Tip angle"
+  SoftArm.Interfaces.RealOutput q(unit="rad", displayUnit="deg") "Tip angle"
     annotation (Placement(transformation(extent={{90,40},{130,80}})));
   SoftArm.Interfaces.RealOutput qd(unit="rad/s") "Tip angular velocity"
     annotation (Placement(transformation(extent={{90,-20},{130,20}})));
-  SoftArm.Interfaces.RealOutput z(unit="rad")
+  SoftArm.Interfaces.RealOutput z(unit="rad", displayUnit="deg")
     "Bouc-Wen hysteresis state (not measurable on the rig)"
     annotation (Placement(transformation(extent={{90,-80},{130,-40}})));
 
@@ -104,7 +104,7 @@ equation
       Line(points={{0,-80},{0,-40}}, color={95,95,95}, thickness=1),
       Line(points={{0,-40},{20,0},{50,30},{80,45}}, color={95,95,95}, thickness=1,
         smooth=Smooth.Bezier)}),
-    experiment(StartTime=0, StopTime=20, Tolerance=1e-8, Interval=0.001),
+    experiment(StartTime=0, StopTime=20, Tolerance=1e-8, Interval=0.01),
     Documentation(info="<html>
 <p>One pneumatic soft segment bending in a plane, with constant curvature and
 hysteretic elasticity (Dias, Chen, Franco, <i>Observer-Based Control of Soft

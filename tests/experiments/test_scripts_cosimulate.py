@@ -115,9 +115,10 @@ def test_corrupt_fmu_subprocess_no_traceback(tmp_path):
 
 
 def test_plant_failure_mid_run_writes_partial_results(tmp_path):
-    # A negative, non-symmetric stiffness makes the plant blow up (see test_plant_fmu.py).
-    done = run_script("--controller", "observer", "--reference", "sine", "--plant", "k[1]=-10",
-                      "--plant", "symmetricStiffness=false",
+    # gamma > beta with z0 outside the Bouc-Wen bound makes the plant blow up
+    # (see test_plant_fmu.py).
+    done = run_script("--controller", "observer", "--reference", "sine", "--plant", "beta=0",
+                      "--plant", "gamma=100", "--plant", "z0=-0.5",
                       "--out", "r", "--json", "--no-plots", cwd=tmp_path)
     assert done.returncode == 1 and "Traceback" not in done.stderr
     summary = json.loads(done.stdout)

@@ -50,8 +50,8 @@ def test_changed_modelica_source_is_detected(tmp_path, capsys):
     shutil.copytree(paths.LIBRARY_DIR, library)
     plant = library / "Plant.mo"
     text = plant.read_text()
-    assert "D = 1.91e-5" in text
-    plant.write_text(text.replace("D = 1.91e-5", "D = 1.92e-5", 1))
+    assert "D(min=0) = 1.91e-5" in text
+    plant.write_text(text.replace("D(min=0) = 1.91e-5", "D(min=0) = 1.92e-5", 1))
     status = cli.main(["--check", "--library", str(library), "--out", str(COMMITTED),
                        "--fmi-version", "2"])
     output = capsys.readouterr().out

@@ -139,12 +139,19 @@ def test_hysteresis_loop_matches_reference_and_is_a_loop():
     assert area == pytest.approx(area_ref, rel=1e-3)
 
 
+LITERAL_K = (3e-4, 2e-4, 21e-4, 1e-4, 7.3e-4, 0.2e-4)
+"""A stiffness polynomial positive on [-pi/2, pi/2] (min 2.95e-4 N m/rad at
+q = -0.048), so that K at s = q passes the positivity assert; the paper's k
+is negative for q < -0.046."""
+
+
 def test_tip_force_negative_angles_and_literal_stiffness():
     """Tip force, external moment and K at s = q (symmetricStiffness = false),
     swinging through q < 0 and across the series switch at |q| = 0.1."""
     source = """
 model TipForceTest "Exercises every input of the Plant"
-  SoftArm.Plant plant(symmetricStiffness = false, q0 = -0.3);
+  SoftArm.Plant plant(symmetricStiffness = false, q0 = -0.3,
+    k = {3e-4, 2e-4, 21e-4, 1e-4, 7.3e-4, 0.2e-4});
 equation
   plant.u = 1e-3*sin(2*time);
   plant.tau_ext = 2e-4*cos(3*time);
@@ -153,7 +160,7 @@ equation
 end TipForceTest;
 """
     t, data = simulate("TipForceTest", 5.0, 1e-2, source=source)
-    params = dict(ref.PAPER, symmetricStiffness=False, q0=-0.3)
+    params = dict(ref.PAPER, symmetricStiffness=False, q0=-0.3, k=LITERAL_K)
     x = reference(t, params, u=lambda s: 1e-3 * math.sin(2 * s),
                   tau_ext=lambda s: 2e-4 * math.cos(3 * s), f_tip=(0.05, 0.02))
     assert np.min(x[0]) < -0.1 < 0.1 < np.max(x[0])
@@ -235,6 +242,9 @@ def test_one_documented_class_per_file(tmp_path, monkeypatch):
     assert problems == []
 
 
+BOOLEAN_PARAMETERS = {"symmetricStiffness", "positive"}
+
+
 def test_every_parameter_has_a_description_and_an_si_unit():
     problems = []
     for model in MODELS:
@@ -244,7 +254,7 @@ def test_every_parameter_has_a_description_and_an_si_unit():
             if not (info.description or "").strip():
                 problems.append(f"{model}.{name}: no description")
             # Boolean parameters carry no unit; every Real one must.
-            if name.split(".")[-1] != "symmetricStiffness" and not info.unit:
+            if name.split(".")[-1] not in BOOLEAN_PARAMETERS and not info.unit:
                 problems.append(f"{model}.{name}: no unit")
     assert problems == []
 

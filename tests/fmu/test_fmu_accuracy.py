@@ -62,9 +62,14 @@ def test_sinusoidal_moment_matches_reference(version):
 def test_every_input_and_changed_parameters_match_reference(version):
     """Tip force, external moment, literal stiffness (K at s = q), q0 < 0 and
     changed Bouc-Wen parameters with a real exponent."""
+    # A stiffness positive on [-pi/2, pi/2] (the paper's is negative for q < -0.046
+    # and is refused with s = q by the positivity check).
+    stiffness = (3e-4, 2e-4, 21e-4, 1e-4, 7.3e-4, 0.2e-4)
     params = {"symmetricStiffness": False, "q0": -0.3, "n": 1.5, "beta": 0.7,
-              "gamma": 0.2, "A": 0.3, "alpha": 0.5, "D": 3e-5}
-    ref_params = dict(spec.PAPER, **{k: v for k, v in params.items() if k != "q0"})
+              "gamma": 0.2, "A": 0.3, "alpha": 0.5, "D": 3e-5,
+              **{f"k[{i + 1}]": c for i, c in enumerate(stiffness)}}
+    ref_params = dict(spec.PAPER, k=stiffness,
+                      **{k: v for k, v in params.items() if k != "q0" and "[" not in k})
     u = lambda t: 1e-3 * math.sin(2 * t)
     tau = lambda t: 2e-4 * math.cos(3 * t)
     inputs = {"u": u, "tau_ext": tau, "F_tip_x": 0.05, "F_tip_y": 0.02}

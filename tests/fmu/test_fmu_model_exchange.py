@@ -122,18 +122,30 @@ def reference_tip_error(q, inputs, p):
     return 4 * (abs(inputs["F_tip_x"]) * d_jx + abs(inputs["F_tip_y"]) * d_jy) / spec.mass(q, p)
 
 
+LITERAL_K = (3e-4, 2e-4, 21e-4, 1e-4, 7.3e-4, 0.2e-4)
+"""Positive on [-pi/2, pi/2] (the paper's k is refused with s = q)."""
+
 PARAMETER_SETS = {
     "paper": {},
     "literal stiffness, real n": {"symmetricStiffness": False, "n": 1.5, "alpha": 0.3,
-                                  "beta": 0.6, "gamma": 0.1, "A": 0.4, "L": 0.08, "m": 0.01},
+                                  "beta": 0.6, "gamma": 0.1, "A": 0.4, "L": 0.08, "m": 0.01,
+                                  **{f"k[{i + 1}]": c for i, c in enumerate(LITERAL_K)}},
 }
+
+
+def spec_parameters(params):
+    """docs/model.md parameters (``k`` a 6-tuple) from FMU names (``k[i]``)."""
+    p = dict(spec.PAPER, **{k: v for k, v in params.items() if "[" not in k})
+    if any(name.startswith("k[") for name in params):
+        p["k"] = tuple(params.get(f"k[{i + 1}]", c) for i, c in enumerate(spec.PAPER["k"]))
+    return p
 
 
 @pytest.mark.parametrize("version", VERSIONS)
 @pytest.mark.parametrize("case", sorted(PARAMETER_SETS))
 def test_derivatives_match_the_spec_equations(version, case):
     params = PARAMETER_SETS[case]
-    p = dict(spec.PAPER, **params)
+    p = spec_parameters(params)
     me = ModelExchange(version, params)
     problems = []
     try:

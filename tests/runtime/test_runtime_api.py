@@ -47,8 +47,8 @@ def test_violated_checks_fail_initialization_naming_every_parameter(fmu):
     # check_messages of model.c, every one, plus the solver settings' problems
     assert "parameter check failed: m must be > 0 (parameter m, the mass)" in text
     assert "parameter check failed: k must be >= 0 (parameter k, the stiffness)" in text
-    assert "solver.relTol = -1: must be > 0 and < 1" in text
-    assert "solver.maxSteps = 0: must be >= 1" in text
+    assert "solver.relTol = -1: must be in [1e-14, 0.1] (its declared min and max)" in text
+    assert "solver.maxSteps = 0: must be an integer in [1, 1000000] (its declared min and max)" in text
     assert "initialization failed: 4 problems" in text
     assert all(status == ERROR for status, _, _ in log.records)
     assert all(category == "logStatusError" for _, category, _ in log.records)
@@ -249,12 +249,12 @@ def test_log_all_switches_every_category(fmu):
     inst.freeInstance()
 
 
-def test_unknown_log_category_is_an_error(fmu):
+def test_unknown_log_category_is_a_warning_and_ignored(fmu):
     log = LogCollector()
     inst = instantiate(fmu, log=log)
-    with pytest.raises(FMICallException):
-        inst.setDebugLogging(True, ["logNoSuchThing"])
-    assert 'unknown log category "logNoSuchThing"' in log.text()
+    inst.setDebugLogging(True, ["logNoSuchThing"])  # FMPy raises on Error, not on Warning
+    assert 'unknown log category "logNoSuchThing" ignored' in log.text()
+    initialize(inst, {})  # still usable
     inst.freeInstance()
 
 

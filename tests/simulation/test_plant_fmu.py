@@ -12,8 +12,11 @@ from softarm.plants.base import Plant, PlantError
 from softarm.plants.fmu import FmuError, FmuPlant, PlantConfigError
 
 
-DIVERGING = {"k[1]": -10.0, "symmetricStiffness": False}
-"""Overrides that make the plant blow up in finite time (FMU error mid-run)."""
+DIVERGING = {"beta": 0.0, "gamma": 100.0, "z0": -0.5}
+"""Overrides that make the plant blow up in finite time (FMU error mid-run):
+with gamma > beta and z0 outside (A/(beta+gamma))^(1/n) the Bouc-Wen state
+grows like |z|^3 (docs/model.md section 1); every value is inside its
+declared limits, so initialization succeeds."""
 
 
 def committed_fmu(version):
@@ -104,15 +107,19 @@ def test_tau_ext_and_overrides_reach_the_fmu(fmu_path):
 
 
 def test_boolean_override_is_typed_and_used(fmu_path):
-    # A small negative moment keeps q near -0.02 rad, where the literal stiffness
-    # polynomial (s = q) is about 2*k1*|q| = 8e-5 N m/rad below the symmetric one.
-    with FmuPlant(fmu_path, parameters={"symmetricStiffness": "false"}) as plant:
-        assert plant.overrides == {"symmetricStiffness": False}
+    # A small negative moment keeps q near -0.0125 rad, where the literal stiffness
+    # polynomial (s = q) is about 2*k2*|q| = 2.5e-5 N m/rad below the symmetric one.
+    # The paper's k is negative at q < -0.046 and refused with s = q, so this k
+    # is positive over the whole angle range |q| <= pi/2.
+    k = (3e-4, 10e-4, 21e-4, 1e-4, 7.3e-4, 0.2e-4)
+    stiffness = {f"k[{i + 1}]": c for i, c in enumerate(k)}
+    with FmuPlant(fmu_path, parameters={"symmetricStiffness": "false", **stiffness}) as plant:
+        assert plant.overrides == {"symmetricStiffness": False, **stiffness}
         rows = open_loop(plant, -6e-6, 1.0)
-    literal = spec_solution(1.0, -6e-6, symmetricStiffness=False)(rows[:, 0])
-    symmetric = spec_solution(1.0, -6e-6, symmetricStiffness=True)(rows[:, 0])
+    literal = spec_solution(1.0, -6e-6, symmetricStiffness=False, k=k)(rows[:, 0])
+    symmetric = spec_solution(1.0, -6e-6, symmetricStiffness=True, k=k)(rows[:, 0])
     np.testing.assert_allclose(rows[:, 1], literal[0], atol=1e-7)
-    assert abs(rows[-1, 1] - symmetric[0][-1]) > 1e-3
+    assert abs(rows[-1, 1] - symmetric[0][-1]) > 3e-4  # measured 4.5e-4 rad apart
 
 
 def test_bad_overrides_list_every_problem_and_the_valid_names():

@@ -45,6 +45,10 @@ class Variable:
     description: str = ""
     output: bool = False
     """True for the model's outputs (a state or an algebraic variable)."""
+    min: float | None = None
+    """The declaration's ``min`` (a number), or None."""
+    max: float | None = None
+    display_unit: str = ""
 
 
 @dataclass
@@ -340,7 +344,10 @@ def _translate(model, flat_class, messages, causality, model_name, model_class, 
                 start=starts[i] if starts is not None else start_expr[i],
                 fixed=bool(var.fixed),
                 unit=str(_primary(getattr(declared, "unit", None), "") or ""),
-                description=str(getattr(declared, "comment", "") or "")))
+                description=str(getattr(declared, "comment", "") or ""),
+                min=_bound(model_name, name, declared, "min"),
+                max=_bound(model_name, name, declared, "max"),
+                display_unit=str(_primary(getattr(declared, "displayUnit", None), "") or "")))
     _check_causality(model_name, variables, causality)
     equations = _texts(residuals, model.equations)
     initial = _texts(initial_residuals, model.initial_equations)
@@ -349,12 +356,30 @@ def _translate(model, flat_class, messages, causality, model_name, model_class, 
             return [(ca.substitute(r, ca.vertcat(*constant_syms), ca.DM(constant_values)), t)
                     for r, t in pairs]
         equations, initial = substitute(equations), substitute(initial)
+        for v in variables:  # bindings and starts may use constants too
+            for attribute in ("value", "start"):
+                expr = getattr(v, attribute)
+                if isinstance(expr, ca.SX):
+                    setattr(v, attribute, ca.substitute(expr, ca.vertcat(*constant_syms),
+                                                        ca.DM(constant_values)))
     return _lift_checks(FlatModel(
         name=model_name, description=model_class.comment or "", time=sx_in[0],
         variables=variables, derivatives=derivatives, equations=equations,
         initial_equations=initial, checks=[],
         experiment=_experiment(model_class.annotation),
         documentation=_documentation(model_class.annotation), source_hash=hash_), messages)
+
+
+def _bound(model_name, name, declared, attribute) -> float | None:
+    """A numeric ``min``/``max`` of a declaration (None when not given)."""
+    value = _primary(getattr(declared, attribute, None))
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(float(value)):
+        raise ExportError(model_name, f"{name}: {attribute} must be a finite number literal, "
+                          f"not {value!r}")
+    return float(value)
 
 
 def _check_causality(model_name, variables, causality):

@@ -70,6 +70,10 @@ def _units(variables: list[FmuVariable]) -> ET.Element | None:
     names = sorted({v.unit for v in variables if v.unit})
     if not names:
         return None
+    displays = {}
+    for v in variables:
+        if v.display_unit and v.display_unit != v.unit:
+            displays.setdefault(v.unit, set()).add(v.display_unit)
     root = ET.Element("UnitDefinitions")
     for name in names:
         factor, exponents = base_units(name)
@@ -80,7 +84,26 @@ def _units(variables: list[FmuVariable]) -> ET.Element | None:
                 base.set(key, str(exponents[key]))
         if factor != 1.0:
             base.set("factor", repr(factor))
+        for display in sorted(displays.get(name, ())):
+            ET.SubElement(unit, "DisplayUnit", name=display,
+                          factor=repr(display_factor(name, display)))
     return root
+
+
+def display_factor(unit: str, display_unit: str) -> float:
+    """FMI DisplayUnit factor: value in ``display_unit`` = factor * value in ``unit``.
+
+    Raises
+    ------
+    ValueError
+        When the two units are not of the same dimension.
+    """
+    unit_factor, unit_exponents = base_units(unit)
+    display_factor_, display_exponents = base_units(display_unit)
+    if unit_exponents != display_exponents:
+        raise ValueError(f"displayUnit {display_unit!r} is not a unit of the same kind as "
+                         f"{unit!r}")
+    return unit_factor / display_factor_
 
 
 def _experiment(ode: ExplicitOde) -> ET.Element | None:
@@ -203,6 +226,19 @@ def _variables_fmi2(root: ET.Element, variables: list[FmuVariable]) -> None:
             typed.set("derivative", str(index[v.derivative_of]))
         if v.unit:
             typed.set("unit", v.unit)
+        _limits(typed.set, v)
+
+
+def _limits(set_attribute, v: FmuVariable) -> None:
+    """displayUnit, min and max (in the schemas' attribute order)."""
+    if v.display_unit and v.display_unit != v.unit:
+        set_attribute("displayUnit", v.display_unit)
+    if v.type == "Boolean":
+        return
+    for name in ("min", "max"):
+        value = getattr(v, name)
+        if value is not None:
+            set_attribute(name, _format(value, v.type))
 
 
 _FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
@@ -219,6 +255,7 @@ def _variables_fmi3(root: ET.Element, variables: list[FmuVariable]) -> None:
             attrs["derivative"] = str(by_name[v.derivative_of].vr)
         if v.unit:
             attrs["unit"] = v.unit
+        _limits(attrs.__setitem__, v)
         ET.SubElement(container, _FMI3_TYPES[v.type], attrs)
 
 

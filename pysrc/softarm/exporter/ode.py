@@ -257,7 +257,49 @@ def to_ode(flat: FlatModel) -> ExplicitOde:
     y = _column(solution[v.symbol.name()] if v.role == "algebraic" else v.symbol
                 for v in outputs)
     x0 = _initial_states(flat, states, {v.name for v in free}, resolved)
-    checks = _column(resolved(c) for c, _ in flat.checks)
+    bounds = bound_checks(flat, free)
+    checks = _column([c for c, _ in bounds] + [resolved(c) for c, _ in flat.checks])
     return ExplicitOde(flat=flat, t=flat.time, states=states, inputs=inputs,
                        parameters=free, outputs=outputs, xdot=xdot, y=y, x0=x0,
-                       checks=checks, check_messages=[m for _, m in flat.checks])
+                       checks=checks,
+                       check_messages=[m for _, m in bounds] + [m for _, m in flat.checks])
+
+
+def _number_text(value: float) -> str:
+    return repr(int(value)) if float(value).is_integer() else repr(float(value))
+
+
+def bound_checks(flat: FlatModel, free: list[Variable]) -> list[tuple[ca.SX, str]]:
+    """The ``min``/``max`` of the free parameters' declarations as checks.
+
+    They are checked with the asserts at initialization (and on a restored
+    state), so a value outside the declared range fails the same way as a
+    violated assert. ``min <= value <= max`` (the bounds are inclusive, MLS 4.9).
+    """
+    checks = []
+    for v in free:
+        if v.type == "Boolean":
+            continue
+        if v.min is not None and v.max is not None and v.min > v.max:
+            raise ExportError(flat.name, f"{v.name}: min {v.min!r} is above max {v.max!r}")
+        low, high = _number_text(v.min) if v.min is not None else None, \
+            _number_text(v.max) if v.max is not None else None
+        if low is not None and high is not None:
+            text = f"{v.name} must be in [{low}, {high}] (its declared min and max)"
+        elif low is not None:
+            text = f"{v.name} must be >= {low} (its declared min)"
+        elif high is not None:
+            text = f"{v.name} must be <= {high} (its declared max)"
+        else:
+            continue
+        if v.min is not None and v.max is not None:
+            condition = ca.logic_and(v.symbol >= v.min, v.symbol <= v.max)
+        elif v.min is not None:
+            condition = v.symbol >= v.min
+        else:
+            condition = v.symbol <= v.max
+        default = float(v.value)
+        if (v.min is not None and default < v.min) or (v.max is not None and default > v.max):
+            raise ExportError(flat.name, f"{v.name}: the default {default!r} violates {text}")
+        checks.append((condition, text))
+    return checks

@@ -43,6 +43,9 @@ class FmuVariable:
     state_index: int | None = None
     """For a state (local or output): its position in x."""
     vr: int = -1
+    min: float | None = None
+    max: float | None = None
+    display_unit: str = ""
 
 
 def _number(value) -> float:
@@ -55,18 +58,21 @@ def fmu_variables(ode: ExplicitOde) -> list[FmuVariable]:
                         unit="s", description="Simulation time")]
     for i, v in enumerate(ode.parameters):
         rows.append(FmuVariable(v.name, "MODEL_PARAMETER", v.type, i, "parameter", "fixed",
-                                "exact", _number(v.value), v.unit, v.description))
+                                "exact", _number(v.value), v.unit, v.description,
+                                min=v.min, max=v.max, display_unit=v.display_unit))
     outputs = {v.name: i for i, v in enumerate(ode.outputs)}
     for i, v in enumerate(ode.states):
         fixed_start = ode.p.numel() == 0 or not ca.depends_on(ode.x0[i], ode.p)
         initial, start = ("exact", _number(ode.x0[i])) if fixed_start else ("calculated", None)
+        display = _display_unit(v, ode.outputs)
         if v.name in outputs:  # a state that is also an output: one variable
             rows.append(FmuVariable(v.name, "MODEL_OUTPUT", "Real", outputs[v.name], "output",
                                     "continuous", initial, start, v.unit, v.description,
-                                    state_index=i))
+                                    state_index=i, display_unit=display))
         else:
             rows.append(FmuVariable(v.name, "MODEL_STATE", "Real", i, "local", "continuous",
-                                    initial, start, v.unit, v.description, state_index=i))
+                                    initial, start, v.unit, v.description, state_index=i,
+                                    display_unit=display))
         rows.append(FmuVariable(f"der({v.name})", "MODEL_DERIVATIVE", "Real", i, "local",
                                 "continuous", "calculated", None,
                                 _derivative_unit(v.unit), f"Time derivative of {v.name}",
@@ -74,16 +80,19 @@ def fmu_variables(ode: ExplicitOde) -> list[FmuVariable]:
     for i, v in enumerate(ode.inputs):
         start = _number(v.start) if v.start is not None else 0.0
         rows.append(FmuVariable(v.name, "MODEL_INPUT", "Real", i, "input", "continuous",
-                                None, start, v.unit, v.description))
+                                None, start, v.unit, v.description,
+                                display_unit=v.display_unit))
     state_names = {v.name for v in ode.states}
     for i, v in enumerate(ode.outputs):
         if v.name not in state_names:
             rows.append(FmuVariable(v.name, "MODEL_OUTPUT", "Real", i, "output", "continuous",
-                                    "calculated", None, v.unit, v.description))
+                                    "calculated", None, v.unit, v.description,
+                                    display_unit=v.display_unit))
     rel_tol = ode.flat.experiment.get("Tolerance", DEFAULT_REL_TOL)
     for i, s in enumerate(solver_settings(rel_tol)):
         rows.append(FmuVariable(s.name, "MODEL_SOLVER", s.type, i, "parameter", "fixed",
-                                "exact", float(s.default), s.unit, s.description))
+                                "exact", float(s.default), s.unit, s.description,
+                                min=s.min, max=s.max))
     names = [r.name for r in rows]
     duplicates = sorted({n for n in names if names.count(n) > 1})
     if duplicates:
@@ -92,6 +101,13 @@ def fmu_variables(ode: ExplicitOde) -> list[FmuVariable]:
     for vr, row in enumerate(rows):
         row.vr = vr
     return rows
+
+
+def _display_unit(state, outputs) -> str:
+    """displayUnit of a state (an output of the same name may carry it)."""
+    if state.display_unit:
+        return state.display_unit
+    return next((v.display_unit for v in outputs if v.name == state.name), "")
 
 
 def _derivative_unit(unit: str) -> str:

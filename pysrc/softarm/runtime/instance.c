@@ -90,7 +90,7 @@ RtStatus rt_unsupported(Instance *inst, const char *function, const char *why) {
 RtStatus rt_set_debug_logging(Instance *inst, int logging_on, size_t n,
                               const char *const categories[]) {
     size_t i;
-    int c, unknown = 0;
+    int c, ignored = 0;
     if (n == 0) {
         /* Status categories stay on: debug logging is events and trace. */
         inst->log_on[LOG_EVENTS] = inst->log_on[LOG_ALL] = logging_on != 0;
@@ -98,8 +98,13 @@ RtStatus rt_set_debug_logging(Instance *inst, int logging_on, size_t n,
             for (c = 0; c < LOG_NUM_CATEGORIES; c++) inst->log_on[c] = 1;
         return RT_OK;
     }
-    if (!categories) return rt_error(inst, "SetDebugLogging: categories is NULL but n = %lu",
-                                     (unsigned long)n);
+    /* A category the FMU does not know changes nothing and is reported as
+     * a warning: the call is still valid for the ones it knows. */
+    if (!categories) {
+        rt_log(inst, RT_WARNING, LOG_STATUS_WARNING,
+               "SetDebugLogging: categories is NULL but n = %lu; ignored", (unsigned long)n);
+        return RT_WARNING;
+    }
     for (i = 0; i < n; i++) {
         int found = 0;
         for (c = 0; c < LOG_NUM_CATEGORIES; c++) {
@@ -112,18 +117,15 @@ RtStatus rt_set_debug_logging(Instance *inst, int logging_on, size_t n,
                 inst->log_on[c] = logging_on != 0;
         }
         if (!found) {
-            unknown++;
-            rt_log(inst, RT_ERROR, LOG_STATUS_ERROR,
-                   "SetDebugLogging: unknown log category \"%s\" (known: logEvents, "
+            ignored++;
+            rt_log(inst, RT_WARNING, LOG_STATUS_WARNING,
+                   "SetDebugLogging: unknown log category %s%s%s ignored (known: logEvents, "
                    "logStatusWarning, logStatusDiscard, logStatusError, logStatusFatal, logAll)",
-                   categories[i] ? categories[i] : "(null)");
+                   categories[i] ? "\"" : "", categories[i] ? categories[i] : "NULL",
+                   categories[i] ? "\"" : "");
         }
     }
-    if (unknown) {
-        inst->mode = MODE_ERROR;
-        return RT_ERROR;
-    }
-    return RT_OK;
+    return ignored ? RT_WARNING : RT_OK;
 }
 
 /* ---- life cycle ---- */
@@ -267,12 +269,13 @@ RtStatus rt_enter_initialization(Instance *inst) {
     return RT_OK;
 }
 
-static int positive(double v) { return isfinite(v) && v > 0.0; }
 static int non_negative(double v) { return isfinite(v) && v >= 0.0; }
+static int in_range(double v, double low, double high) {
+    return isfinite(v) && v >= low && v <= high;
+}
 
 /* Logs every problem of the solver settings; returns how many. */
-static int check_settings(Instance *inst) {
-    const double *s = inst->settings;
+static int check_settings(Instance *inst, const double *s) {
     const ModelInfo *m = inst->model;
     int problems = 0;
 #define SETTING_PROBLEM(i, cond, what)                                                    \
@@ -284,25 +287,52 @@ static int check_settings(Instance *inst) {
     SETTING_PROBLEM(SOLVER_METHOD, s[SOLVER_METHOD] == SOLVER_METHOD_DOPRI5 ||
                                        s[SOLVER_METHOD] == SOLVER_METHOD_RK4,
                     "must be 1 (Dormand-Prince 5(4)) or 2 (RK4 fixed step)")
-    SETTING_PROBLEM(SOLVER_REL_TOL, positive(s[SOLVER_REL_TOL]) && s[SOLVER_REL_TOL] < 1.0,
-                    "must be > 0 and < 1")
-    SETTING_PROBLEM(SOLVER_ABS_TOL, positive(s[SOLVER_ABS_TOL]), "must be > 0")
+    SETTING_PROBLEM(SOLVER_REL_TOL, in_range(s[SOLVER_REL_TOL], SOLVER_REL_TOL_MIN,
+                                             SOLVER_REL_TOL_MAX),
+                    "must be in [1e-14, 0.1] (its declared min and max)")
+    SETTING_PROBLEM(SOLVER_ABS_TOL, in_range(s[SOLVER_ABS_TOL], SOLVER_ABS_TOL_MIN,
+                                             SOLVER_ABS_TOL_MAX),
+                    "must be in [1e-16, 1] (its declared min and max)")
     SETTING_PROBLEM(SOLVER_H_INIT, non_negative(s[SOLVER_H_INIT]), "must be >= 0 (0 = automatic)")
     SETTING_PROBLEM(SOLVER_H_MIN, non_negative(s[SOLVER_H_MIN]), "must be >= 0")
     SETTING_PROBLEM(SOLVER_H_MAX, non_negative(s[SOLVER_H_MAX]), "must be >= 0 (0 = no limit)")
     SETTING_PROBLEM(SOLVER_H_MAX, s[SOLVER_H_MAX] == 0.0 || s[SOLVER_H_MAX] >= s[SOLVER_H_MIN],
                     "must not be below solver.hMin")
-    SETTING_PROBLEM(SOLVER_FIXED_STEP, positive(s[SOLVER_FIXED_STEP]), "must be > 0")
-    SETTING_PROBLEM(SOLVER_MAX_STEPS, s[SOLVER_MAX_STEPS] >= 1.0, "must be >= 1")
+    SETTING_PROBLEM(SOLVER_FIXED_STEP, in_range(s[SOLVER_FIXED_STEP], SOLVER_FIXED_STEP_MIN,
+                                                HUGE_VAL),
+                    "must be >= 1e-9 (its declared min)")
+    SETTING_PROBLEM(SOLVER_MAX_STEPS, in_range(s[SOLVER_MAX_STEPS], 1.0, SOLVER_MAX_STEPS_MAX) &&
+                                          s[SOLVER_MAX_STEPS] == floor(s[SOLVER_MAX_STEPS]),
+                    "must be an integer in [1, 1000000] (its declared min and max)")
 #undef SETTING_PROBLEM
     return problems;
 }
 
-RtStatus rt_exit_initialization(Instance *inst, int next_mode) {
+/* Values the FMI setters cannot produce (a restored state can): Integer
+ * and Boolean parameters that are not integral or not 0/1. */
+static int check_types(Instance *inst, const double *p) {
     const ModelInfo *m = inst->model;
     int problems = 0, i;
-    if (m->nchecks > 0) {
-        if (m->checks(inst->p, inst->check_ok) != 0) {
+    for (i = 0; i < m->nvariables; i++) {
+        const ModelVariable *v = &m->variables[i];
+        double value;
+        if (v->kind != MODEL_PARAMETER) continue;
+        value = p[v->index];
+        if (!isfinite(value) || (v->type == MODEL_INTEGER && value != floor(value)) ||
+            (v->type == MODEL_BOOLEAN && value != 0.0 && value != 1.0)) {
+            rt_log(inst, RT_ERROR, LOG_STATUS_ERROR, "%s = %g is not a valid %s value", v->name,
+                   value, rt_type_name(v->type));
+            problems++;
+        }
+    }
+    return problems;
+}
+
+int rt_check_parameters(Instance *inst, const double *p, const double *settings) {
+    const ModelInfo *m = inst->model;
+    int problems = check_types(inst, p), i;
+    if (problems == 0 && m->nchecks > 0) {
+        if (m->checks(p, inst->check_ok) != 0) {
             rt_log(inst, RT_ERROR, LOG_STATUS_ERROR, "the parameter checks could not be evaluated");
             problems++;
         } else {
@@ -315,7 +345,12 @@ RtStatus rt_exit_initialization(Instance *inst, int next_mode) {
             }
         }
     }
-    problems += check_settings(inst);
+    return problems + check_settings(inst, settings);
+}
+
+RtStatus rt_exit_initialization(Instance *inst, int next_mode) {
+    const ModelInfo *m = inst->model;
+    int problems = rt_check_parameters(inst, inst->p, inst->settings), i;
     if (problems == 0) {
         inst->x_valid = 0;
         if (rt_update_states(inst) != RT_OK) return RT_ERROR;
@@ -438,6 +473,16 @@ RtStatus rt_do_step(Instance *inst, double current_time, double step_size) {
         return rt_error(inst, "DoStep: the communication point %.17g is not the FMU's time %.17g",
                         current_time, inst->time);
     t_end = current_time + step_size;
+    if (t_end == current_time) {
+        /* The step is below the resolution of the time (e.g. 1e-17 at
+         * t = 10): current_time + step_size is current_time, so doing nothing
+         * is the exact result, and the instance stays usable. */
+        rt_log(inst, RT_WARNING, LOG_STATUS_WARNING,
+               "DoStep: the step size %g rounds to zero at t = %.17g (below the resolution of "
+               "the time there); nothing was done",
+               step_size, current_time);
+        return RT_WARNING;
+    }
     if (inst->stop_time_defined &&
         t_end > inst->stop_time + 1.0e-9 * fmax(1.0, fabs(inst->stop_time)))
         return rt_error(inst, "DoStep: t = %.17g is past the stop time %.17g", t_end,

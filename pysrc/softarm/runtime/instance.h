@@ -154,6 +154,10 @@ RtStatus rt_enter_initialization(Instance *inst);
 /* Checks parameters and solver settings (logging every problem), then
  * x0 = initial_states(p); moves to `next_mode`. */
 RtStatus rt_exit_initialization(Instance *inst, int next_mode);
+/* Checks parameters (types, declared min/max, the model's asserts) and
+ * solver settings as initialization does, logging every problem; returns
+ * how many were found. Used for restored FMU states too. */
+int rt_check_parameters(Instance *inst, const double *p, const double *settings);
 RtStatus rt_terminate(Instance *inst);
 RtStatus rt_reset(Instance *inst);
 

@@ -60,6 +60,16 @@ typedef enum {
 #define SOLVER_METHOD_DOPRI5 1
 #define SOLVER_METHOD_RK4 2
 
+/* Bounds of the settings (inclusive; the modelDescription's min/max, kept in
+ * sync with softarm.exporter.solver_settings by a test; reasons in
+ * docs/runtime.md). hInit, hMin and hMax must be >= 0. */
+#define SOLVER_REL_TOL_MIN 1.0e-14  /* above Hairer's 10 * unit roundoff */
+#define SOLVER_REL_TOL_MAX 0.1
+#define SOLVER_ABS_TOL_MIN 1.0e-16
+#define SOLVER_ABS_TOL_MAX 1.0
+#define SOLVER_FIXED_STEP_MIN 1.0e-9
+#define SOLVER_MAX_STEPS_MAX 1000000.0 /* bounds the time one doStep can take */
+
 typedef struct {
     const char *name;   /* the modelDescription name, e.g. "q", "der(seg.q)", "solver.relTol" */
     unsigned int vr;    /* value reference */

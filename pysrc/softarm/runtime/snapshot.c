@@ -3,6 +3,7 @@
  */
 #include "snapshot.h"
 
+#include <math.h>
 #include <stdint.h>
 #include <string.h>
 
@@ -192,6 +193,47 @@ static int take(Reader *r, void *out, size_t n) {
         problems++;                                                                       \
     } while (0)
 
+/* The modes an instance of `interface` can be saved in, and whether its
+ * states still follow the parameters there (before initialization ends). */
+static int mode_fits(int32_t interface, int32_t mode, int32_t x_from_parameters) {
+    int early = mode == MODE_INSTANTIATED || mode == MODE_INITIALIZATION;
+    int allowed = interface == RT_CO_SIMULATION
+                      ? (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_STEP |
+                         MODE_TERMINATED)
+                      : (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT |
+                         MODE_CONTINUOUS_TIME | MODE_TERMINATED);
+    return (mode & allowed) != 0 && x_from_parameters == early;
+}
+
+/* Every restored value passes the checks its setter and initialization
+ * apply; logs each problem and returns how many. */
+static int check_values(Instance *inst, int32_t stop_time_defined, const double *scalars,
+                        const double *values) {
+    const ModelInfo *m = inst->model;
+    const double *x = values, *u = x + m->nx, *p = u + m->nu, *settings = p + m->np;
+    SolverMemory memory;
+    int problems = 0, i;
+    if (!isfinite(scalars[0])) BAD("the time %g is not finite", scalars[0]);
+    if (!isfinite(scalars[1])) BAD("the start time %g is not finite", scalars[1]);
+    if (stop_time_defined && !(isfinite(scalars[2]) && scalars[2] >= scalars[1]))
+        BAD("the stop time %g is not finite and after the start time %g", scalars[2], scalars[1]);
+    memory.h = scalars[3];
+    memory.err_old = scalars[4];
+    if (!solver_memory_valid(&memory))
+        BAD("the integrator's step size %g and error norm %g are not ones it can have left",
+            scalars[3], scalars[4]);
+    for (i = 0; i < m->nx; i++)
+        if (!isfinite(x[i]))
+            BAD("the state %s = %g is not finite", rt_variable_name(m, MODEL_STATE, i), x[i]);
+    for (i = 0; i < m->nu; i++)
+        if (!isfinite(u[i]))
+            BAD("the input %s = %g is not finite", rt_variable_name(m, MODEL_INPUT, i), u[i]);
+    /* Parameters and settings: the checks of initialization. */
+    problems += rt_check_parameters(inst, p, settings);
+    return problems;
+}
+
+
 RtStatus snapshot_deserialize(Instance *inst, const unsigned char *bytes, size_t size,
                               Snapshot **snapshot) {
     const ModelInfo *m = inst->model;
@@ -204,6 +246,8 @@ RtStatus snapshot_deserialize(Instance *inst, const unsigned char *bytes, size_t
     Reader r;
     Snapshot *s;
     int problems = 0;
+    size_t n_values = value_count(m);
+    double *values = NULL;
     if (!snapshot) return rt_error(inst, "DeserializeFMUState: the FMU state pointer is NULL");
     if (!bytes || size < sizeof MAGIC + 3 * sizeof(uint32_t))
         return rt_error(inst, "DeserializeFMUState: %lu bytes are too few for an FMU state",
@@ -230,6 +274,8 @@ RtStatus snapshot_deserialize(Instance *inst, const unsigned char *bytes, size_t
             (unsigned long)need);
         goto failed;
     }
+    values = (double *)inst->alloc.calloc(n_values, sizeof(double));
+    if (!values) return rt_error(inst, "DeserializeFMUState: out of memory");
     take(&r, counts, sizeof counts);
     if (counts[0] != (uint32_t)m->nx || counts[1] != (uint32_t)m->nu ||
         counts[2] != (uint32_t)m->np || counts[3] != (uint32_t)SOLVER_NUM_SETTINGS)
@@ -244,8 +290,17 @@ RtStatus snapshot_deserialize(Instance *inst, const unsigned char *bytes, size_t
                                                                            : "Model Exchange");
     if (ints[1] <= 0 || (ints[1] & ~VALID_MODES) || (ints[1] & (ints[1] - 1)))
         BAD("invalid mode %d", (int)ints[1]);
+    if (ints[2] != 0 && ints[2] != 1) BAD("invalid x_from_parameters flag %d", (int)ints[2]);
+    if (ints[3] != 0 && ints[3] != 1) BAD("invalid stop_time_defined flag %d", (int)ints[3]);
     if (problems) goto failed;
+    if (!mode_fits(ints[0], ints[1], ints[2]))
+        BAD("mode %s with x_from_parameters = %d is not a state of a %s instance",
+            rt_mode_name(ints[1]), (int)ints[2],
+            ints[0] == RT_CO_SIMULATION ? "Co-Simulation" : "Model Exchange");
     take(&r, scalars, sizeof scalars);
+    take(&r, values, sizeof(double) * n_values);
+    problems += check_values(inst, ints[3], scalars, values);
+    if (problems) goto failed;
     s = *snapshot;
     if (s && !is_snapshot_of(inst, s)) {
         BAD("the given FMU state to overwrite was not made by this model");
@@ -262,10 +317,12 @@ RtStatus snapshot_deserialize(Instance *inst, const unsigned char *bytes, size_t
     s->stop_time = scalars[2];
     s->memory.h = scalars[3];
     s->memory.err_old = scalars[4];
-    take(&r, s->values, sizeof(double) * s->n_values);
+    memcpy(s->values, values, sizeof(double) * s->n_values);
     *snapshot = s;
+    inst->alloc.free(values);
     return RT_OK;
 failed:
+    if (values) inst->alloc.free(values);
     return rt_error(inst, "DeserializeFMUState: %d problem%s, state rejected", problems,
                     problems == 1 ? "" : "s");
 }

@@ -32,6 +32,15 @@ void solver_reset_memory(Solver *solver) {
     solver->memory.err_old = ERR_OLD_MIN;
 }
 
+int solver_memory_valid(const SolverMemory *memory) {
+    /* What solver_advance can leave behind: h = 0 (unknown) or a finite
+     * positive proposal, err_old = max(accepted error, ERR_OLD_MIN) with
+     * accepted errors <= 1. (An h below solver.hMin makes the next step fail
+     * with a message, as it would have without the save and restore.) */
+    int h_ok = memory->h == 0.0 || (isfinite(memory->h) && memory->h > 0.0);
+    return h_ok && memory->err_old >= ERR_OLD_MIN && memory->err_old <= 1.0;
+}
+
 void solver_init(Solver *solver, int n, double *work) {
     solver->n = n;
     solver->work = work;

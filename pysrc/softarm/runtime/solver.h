@@ -54,6 +54,10 @@ size_t solver_work_size(int n);
 /* Attach work space (solver_work_size(n) doubles) and forget any memory. */
 void solver_init(Solver *solver, int n, double *work);
 
+/* 1 if `memory` is something solver_advance can have left (used to check a
+ * restored FMU state): h = 0 or finite and > 0, err_old in [1e-4, 1]. */
+int solver_memory_valid(const SolverMemory *memory);
+
 /* Forget the step size carried between calls (after a reset). */
 void solver_reset_memory(Solver *solver);
 

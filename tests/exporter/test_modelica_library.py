@@ -242,7 +242,8 @@ def test_one_documented_class_per_file(tmp_path, monkeypatch):
     assert problems == []
 
 
-BOOLEAN_PARAMETERS = {"symmetricStiffness", "positive"}
+BOOLEAN_PARAMETERS = {"symmetricStiffness", "positiveRise1", "positiveRise2", "positiveFall1",
+                      "positiveFall2"}
 
 
 def test_every_parameter_has_a_description_and_an_si_unit():

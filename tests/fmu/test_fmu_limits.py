@@ -302,3 +302,14 @@ def test_default_experiment_step_size_is_the_reference_results_step(version):
                (require_fmu(version).parent / "SoftArm_Plant_ref.opt").read_text().splitlines())
     assert float(md.defaultExperiment.stepSize) == float(opt["StepSize"]) == 0.01
     assert float(md.defaultExperiment.stopTime) == float(opt["StopTime"])
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_documentation_page_gives_limits_importers_and_pitfalls(version):
+    text = open(f"{unzipped(version)}/documentation/index.html", encoding="utf-8").read()
+    for phrase in ("<h2>Importers tested</h2>", "<h2>Known importer pitfalls</h2>",
+                   "do not restart their Model", "libcosim", "fmu-manipulation-toolbox",
+                   "glibc 2.17", "[1e-14, 0.1]", "<th>min</th>", "<th>display unit</th>"):
+        assert phrase in text, phrase
+    # alpha's row: start, min, max, unit
+    assert re.search(r"<td>alpha</td>.*?<td>0.62</td><td>0.0</td><td>1.0</td><td>1</td>", text)

@@ -215,8 +215,9 @@ static int check_values(Instance *inst, int32_t stop_time_defined, const double 
     int problems = 0, i;
     if (!isfinite(scalars[0])) BAD("the time %g is not finite", scalars[0]);
     if (!isfinite(scalars[1])) BAD("the start time %g is not finite", scalars[1]);
-    if (stop_time_defined && !(isfinite(scalars[2]) && scalars[2] >= scalars[1]))
-        BAD("the stop time %g is not finite and after the start time %g", scalars[2], scalars[1]);
+    if (!isfinite(scalars[2]) || (stop_time_defined && !(scalars[2] >= scalars[1])))
+        BAD("the stop time %g is not finite, or (when defined) before the start time %g",
+            scalars[2], scalars[1]);
     memory.h = scalars[3];
     memory.err_old = scalars[4];
     if (!solver_memory_valid(&memory))

@@ -9,7 +9,9 @@ when it is accepted, takes one 1 ms step from the restored time.
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import struct
 from dataclasses import dataclass
 
@@ -103,7 +105,20 @@ def reference_state(version, steps=50, h=0.01):
 
 def outcome(version, data: bytes) -> tuple[str, list[str]]:
     """``("rejected", errors)``, or ``("stepped", [])`` / ``("step-error", errors)``
-    after restoring and stepping 1 ms, or ``("restore-error", errors)``."""
+    after restoring and stepping 1 ms, or ``("restore-error", errors)``.
+
+    With ``SOFTARM_FUZZ_LOG`` set, each outcome is appended to that file (one
+    JSON line), for the figures of a long run."""
+    result = _outcome(version, data)
+    log = os.environ.get("SOFTARM_FUZZ_LOG")
+    if log:
+        with open(log, "a", encoding="utf-8") as handle:
+            handle.write(json.dumps({"version": version, "size": len(data),
+                                     "result": result[0]}) + "\n")
+    return result
+
+
+def _outcome(version, data: bytes) -> tuple[str, list[str]]:
     sim = CoSim(version)
     try:
         sim.initialize()

@@ -118,9 +118,10 @@ Bouc-Wen part (paper eq. 1):</p>
 q &lt; -0.046 rad, which is unphysical; the default evaluates it at |q|.</p>
 <p>An assert checks that K is positive over the model's angle range
 |q| &lt;= pi/2 (s in [0, pi/2], or in [-pi/2, pi/2] when symmetricStiffness
-= false): beyond a quarter turn the truncated Taylor series of M(q) and G(q)
-(<code>CurvedSegment</code>) lose accuracy (the first omitted term of G is
-q^6/37800 of its leading term: 4e-4 at pi/2, 2.5% at pi). The check is the sign of the Bernstein coefficients
+= false): up to a quarter turn the truncated Taylor series of M(q) and G(q)
+(<code>CurvedSegment</code>) are within 1e-3 (relative) of the closed forms
+of the constant-curvature arc; beyond, G's error grows (1% at 2.52 rad,
+4.7% at pi). The check is the sign of the Bernstein coefficients
 of K on two halves of the range on each side: sufficient for positivity, so
 a K that is positive but comes very close to zero inside the range can be
 refused, while a K that is not positive somewhere in the range always is.

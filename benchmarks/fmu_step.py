@@ -2,6 +2,7 @@
 """Per-step cost of the committed plant FMUs from Python, and their sizes.
 
     python benchmarks/fmu_step.py [--steps 20000] [--dt 0.001] [--repeat 3] [--json]
+    python benchmarks/fmu_step.py --worst-case [--json]
 
 For each committed FMU (FMI 2.0 and FMI 3.0), in Co-Simulation through
 FMPy's public API: one communication step = set u + doStep + get (q, qd, z),
@@ -10,6 +11,11 @@ timed one by one with perf_counter_ns on the open loop of the issue
 p50, mean and p99 in microseconds (the best of --repeat runs, which filters
 out other processes on a shared machine), the doStep call alone (p50), and
 the file sizes of each FMU and of its binaries.
+
+--worst-case times the longest one doStep can take with the bounded solver
+settings: a 1 s step that needs more than solver.maxSteps = 1e6 internal
+steps (DOPRI5 with solver.hMax = 1e-9, ending in the maxSteps error; RK4
+with solver.fixedStep = 1e-6, exactly 1e6 steps).
 """
 
 import argparse
@@ -73,6 +79,52 @@ def time_steps(fmu_path, steps, dt):
     return round_trip / 1e3, do_step / 1e3
 
 
+WORST_CASES = {
+    "dopri5_1e6_steps": {"solver.hMax": 1e-9, "solver.hMin": 0.0, "solver.maxSteps": 1000000},
+    "rk4_1e6_steps": {"solver.method": 2, "solver.fixedStep": 1e-6, "solver.maxSteps": 1000000},
+}
+
+
+def worst_case(fmu_path):
+    """Seconds of one 1 s doStep at solver.maxSteps = 1e6, per WORST_CASES entry."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+
+    md = read_model_description(str(fmu_path))
+    variables = {v.name: v for v in md.modelVariables}
+    fmi2 = md.fmiVersion.startswith("2")
+    figures = {}
+    with tempfile.TemporaryDirectory() as folder:
+        unzipdir = extract(str(fmu_path), unzipdir=folder)
+        for case, params in WORST_CASES.items():
+            fmu = (FMU2Slave if fmi2 else FMU3Slave)(
+                guid=md.guid, unzipDirectory=unzipdir,
+                modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
+            fmu.instantiate()
+            for name, value in params.items():
+                vr = [variables[name].valueReference]
+                if variables[name].type in ("Integer", "Int32"):
+                    (fmu.setInteger if fmi2 else fmu.setInt32)(vr, [int(value)])
+                else:
+                    (fmu.setReal if fmi2 else fmu.setFloat64)(vr, [float(value)])
+            if fmi2:
+                fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+            (fmu.setReal if fmi2 else fmu.setFloat64)([variables["u"].valueReference], [1e-3])
+            start = time.perf_counter()
+            try:
+                fmu.doStep(0.0, 1.0)
+                ended = "ok"
+            except FMICallException:
+                ended = "error (maxSteps)"
+            figures[case] = {"seconds": time.perf_counter() - start, "ended": ended}
+            fmu.freeInstance()
+    return figures
+
+
 def summary(fmu_path, steps, dt, repeat):
     best = None
     for _ in range(repeat):
@@ -97,10 +149,21 @@ def main(argv=None):
     parser.add_argument("--dt", type=float, default=1e-3, help="communication step [s]")
     parser.add_argument("--repeat", type=int, default=3, help="runs per FMU, best kept")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--worst-case", action="store_true",
+                        help="time the longest doStep the solver bounds allow instead")
     args = parser.parse_args(argv)
     if args.steps < 1 or args.repeat < 1 or not args.dt > 0:
         parser.error("--steps and --repeat must be >= 1 and --dt > 0")
 
+    if args.worst_case:
+        results = {f"fmi{v}": worst_case(plant_fmu(v)) for v in (2, 3)}
+        if args.json:
+            print(json.dumps(results, indent=2))
+        else:
+            for key, cases in results.items():
+                for case, r in cases.items():
+                    print(f"{key} {case}: {r['seconds']:.2f} s, {r['ended']}")
+        return 0
     results = {}
     for version in (2, 3):
         path = plant_fmu(version)

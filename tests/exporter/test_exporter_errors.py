@@ -154,3 +154,23 @@ def test_pymoca_failures_become_export_errors(tmp_path):
         model M Real x(start = 1, fixed = true); equation der(x) = -sq(x); end M;""")
     with pytest.raises(ExportError, match="pymoca could not translate the model"):
         load(library, "P.M")
+
+
+def test_modifier_binding_an_array_element_is_refused(tmp_path):
+    """pymoca 0.12.0 flattens b(c = k[2]) to c = k[1] (the subscript is lost):
+    refused instead of exported with the wrong value."""
+    error = _export_error(tmp_path, """block B parameter Real c = 0; Real x(start = 0, fixed = true);
+        equation der(x) = c; end B;
+        model M parameter Real k[3] = {1, 2, 3}; B b(final c = k[2]); end M;""")
+    assert "bind an array element" in error.reason and "M.b(c = k[...])" in error.reason
+
+
+def test_own_binding_of_an_array_element_keeps_its_subscript(tmp_path):
+    library = write_library(tmp_path, "P", """model M parameter Real k[3] = {1, 2, 3};
+        parameter Real c = k[2] + 10*k[3]; Real x(start = 0, fixed = true);
+        equation der(x) = c; end M;""")
+    ode = to_ode(load(library, "P.M"))
+    import casadi as ca
+    p = {v.name: float(v.value) for v in ode.parameters}
+    value = float(ca.evalf(ca.substitute(ode.xdot[0], ode.p, ca.DM([p[v.name] for v in ode.parameters]))))
+    assert value == 32.0  # k[2] + 10*k[3] with k = (1, 2, 3)

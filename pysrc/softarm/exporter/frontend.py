@@ -220,6 +220,11 @@ def load(library_dir: Path, model_name: str, state_events: str = "error") -> Fla
     model_class = workarounds.find_class(tree, model_name)
     causality = workarounds.top_level_causality(model_class, connectors)
     components = _components(model_class)
+    indexed = workarounds.indexed_modifier_references(tree)
+    if indexed:
+        raise ExportError(model_name, "modifiers that bind an array element are not supported "
+                          "(pymoca 0.12.0 binds k[2] as k[1]); bind the whole array, or use "
+                          "a parameter of the class itself: " + ", ".join(indexed))
     workarounds.inline_derived_types(tree)
     workarounds.alias_modifier_references(tree)
     try:

@@ -313,6 +313,34 @@ def alias_modifier_references(tree: ast.Tree) -> list[str]:
     return rewritten
 
 
+def indexed_modifier_references(tree: ast.Tree) -> list[str]:
+    """Modifier values that refer to an array element, e.g. ``b(c = k[2])``.
+
+    pymoca 0.12.0's flattening drops the subscript of such a reference, so the
+    binding silently becomes the first element (``k[1]``); the front end
+    refuses them. Returns ``"Class.component(element = name[...])"`` for each.
+    """
+    found = []
+    for owner in list(_all_classes(tree)):
+        for symbol in list(owner.symbols.values()):
+            for argument in getattr(symbol.class_modification, "arguments", None) or []:
+                mod = argument.value
+                # A declaration's own binding (`parameter Real d = k[2]`) keeps
+                # its subscript; the modifiers of a component's elements do not.
+                if not isinstance(mod, ast.ElementModification) or not mod.modifications \
+                        or mod.component.name == "value":
+                    continue
+                for ref in _component_refs(mod.modifications, []):
+                    node = ref
+                    while node is not None:
+                        if any(i is not None for group in (node.indices or []) for i in group):
+                            found.append(f"{owner.name}.{symbol.name}"
+                                         f"({mod.component.name} = {ref.name}[...])")
+                            break
+                        node = node.child[0] if node.child else None
+    return found
+
+
 _BUILTIN = ("Real", "Integer", "Boolean", "String")
 
 

@@ -39,8 +39,8 @@ ABS_TOL_MAX = 1.0
 FIXED_STEP_MIN = 1e-9
 """With MAX_STEPS_MAX this lets one RK4 call cover a 1 ms communication step."""
 MAX_STEPS_MAX = 1000000
-"""Bounds the time of one doStep (about 1-2 s on a 2 GHz core; an internal
-DOPRI5 step costs 6 right-hand-side evaluations)."""
+"""Bounds the time of one doStep (1e6 DOPRI5 steps took 2.1-2.4 s on the
+development machine; an internal step costs 6 right-hand-side evaluations)."""
 
 
 def solver_settings(rel_tol: float = DEFAULT_REL_TOL) -> list[SolverSetting]:

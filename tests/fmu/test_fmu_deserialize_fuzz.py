@@ -170,3 +170,36 @@ def test_corpus(version, case):
         assert any(case["message"] in e for e in errors), errors
     if case["kind"] == "set" and case.get("checksum", True):
         check(version, case["field"], value)  # the oracle agrees
+
+
+@pytest.mark.slow
+def test_c_mutation_fuzzer_under_sanitizers(tmp_path):
+    """deserialize_fuzz.c linked with the runtime and the committed FMI 2
+    FMU's own sources, built with AddressSanitizer and UBSan: 20 000 random
+    truncations, bit flips and crafted buffers (checksum recomputed); every
+    one rejected, or restored and stepped, or failed cleanly; no sanitizer
+    report. (The deserializer is the same C code for FMI 3.)"""
+    import shutil
+    import subprocess
+    from support.fmu_harness.cosim import model_description, unzipped
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not installed")
+    sources = Path(unzipped(2)) / "sources"
+    c_files = [str(sources / n) for n in ("instance.c", "variables.c", "solver.c", "snapshot.c",
+                                           "fmi2Functions.c", "model.c", "model_casadi.c")]
+    program = tmp_path / "deserialize_fuzz"
+    build = subprocess.run(["gcc", "-std=c99", "-g", "-O1", "-fsanitize=address,undefined",
+                            "-fno-sanitize-recover=all", "-fno-omit-frame-pointer",
+                            f"-I{sources}", *c_files, str(Path(__file__).parent / "deserialize_fuzz.c"),
+                            "-o", str(program), "-lm"], capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr[-3000:]
+    md = model_description(2)
+    vr_u = next(v.valueReference for v in md.modelVariables if v.name == "u")
+    done = subprocess.run([str(program), md.guid, str(vr_u), "20000", "1"],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr[-3000:]
+    assert "ERROR: AddressSanitizer" not in done.stderr and "runtime error" not in done.stderr
+    counts = dict(zip(done.stdout.split()[0::2], map(int, done.stdout.split()[1::2])))
+    assert counts["iterations"] == 20000 and counts["restore_error"] == 0
+    assert counts["rejected"] + counts["stepped"] + counts["step_error"] == 20000
+    assert counts["rejected"] > 10000 and counts["stepped"] > 0

@@ -231,6 +231,9 @@ def build_scenario(scenario: Scenario, plant_factory=None):
     if plant_factory is not None:
         if not problems:
             plant = plant_factory(scenario)
+            # A factory's plant may carry the controller's nominal model (the
+            # study runner's plants: that of their FMU, read once per worker).
+            nominal = getattr(plant, "nominal_parameters", None)
     elif not any(p.location in ("dt", "comm_step") for p in problems):
         try:
             plant = FmuPlant(scenario.fmu_path(), step_size=comm_step, parameters=scenario.plant,

@@ -8,6 +8,8 @@
   has impulsive derivatives, reported as 0.
 - :class:`CsvReference`: a user trajectory read from CSV, derivatives
   computed if absent.
+- the excitation signals of :mod:`softarm.excitation` (``multisine``,
+  ``cycles``, ``staircase``, ``chirp``), for identification experiments.
 
 :func:`make_reference` builds one by name.
 """
@@ -206,8 +208,18 @@ def read_reference_csv(path: "str | os.PathLike") -> dict:
 REFERENCES = {cls.name: cls for cls in (SineReference, StepReference, CsvReference)}
 
 
+def _register_excitations():
+    # Imported here: softarm.excitation builds on this module's sample type only.
+    from softarm.excitation import EXCITATIONS
+
+    REFERENCES.update(EXCITATIONS)
+
+
+_register_excitations()
+
+
 def make_reference(name: str, **kwargs):
-    """Build a reference by name (``sine``, ``step``, ``csv``) with its keyword arguments.
+    """Build a reference by name (``sine``, ``step``, ``csv``, or an excitation) with its keyword arguments.
 
     Raises ValueError for an unknown name or keyword, listing the valid ones.
     """

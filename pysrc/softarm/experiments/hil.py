@@ -40,7 +40,7 @@ from typing import List, Optional, Sequence
 
 from softarm.rig.safety import EXIT_INTERRUPTED, EXIT_OK, EXIT_RIG_FAULT, EXIT_USAGE
 
-CONTROLLERS = ("observer", "adaptive")
+CONTROLLERS = ("observer", "adaptive", "open-loop")
 REFERENCES = ("sine", "step")
 EMULATOR_PORT_PLACEHOLDER = "emulator://pending"
 """Stands in for the ports while the configuration is checked in ``--emulator`` mode."""
@@ -60,7 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--tracker-port", metavar="T",
                         help="pyserial URL of the NDI Aurora (overrides ports.tracker_port)")
     parser.add_argument("--controller", required=True, choices=CONTROLLERS,
-                        help="observer: observer-based controller, eq. (11); adaptive: eqs. (33)-(36)")
+                        help="observer: observer-based controller, eq. (11); adaptive: eqs. (33)-(36); "
+                             "open-loop: the identification excitation, no feedback (the reference "
+                             "is only recorded; docs/identification.md)")
     parser.add_argument("--reference", required=True, choices=REFERENCES,
                         help="sine: 0.5 sin(t), eq. (37); step: 0.5 rad at t = 0")
     parser.add_argument("--config", metavar="RIG_TOML", help="rig configuration (TOML)")
@@ -191,6 +193,10 @@ def build_controller(name: str, config):
 
         return AdaptiveController(dt=dt, F=gains.adaptive_F, lam_a=gains.adaptive_lambda,
                                   Gamma=gains.adaptive_gamma)
+    if name == "open-loop":
+        from softarm.control.open_loop import OpenLoopController
+
+        return OpenLoopController(dt=dt, excitation="identification")
     raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
 
 

@@ -48,6 +48,9 @@ def build_parser() -> OneLineParser:
                              "multiple of it; the moment is held in between)")
     parser.add_argument("--plant", action="append", metavar="NAME=VALUE", default=[],
                         help="set a plant FMU parameter (repeatable); the controller keeps the nominal values")
+    parser.add_argument("--plant-file", type=Path, default=None, metavar="PARAMS.toml",
+                        help="plant parameters from a parameter file (identify.py's identified.toml); "
+                             "--plant pairs override it")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE", default=[],
                         help="set a controller gain (observer: Kc, lam, Lobs; adaptive: F, lam_a, Gamma)")
     parser.add_argument("--tip-load-g", type=float, default=0.0, metavar="GRAMS",
@@ -77,6 +80,18 @@ def summary(result, scenario: Scenario, files: dict) -> dict:
             "files": {k: str(v) for k, v in files.items()}}
 
 
+def _plant_file(path) -> dict:
+    """FMU overrides of ``--plant-file`` (empty without one); a bad file is a UsageError."""
+    if path is None:
+        return {}
+    from softarm.identification.params_file import ParameterFileError, load_parameter_file
+
+    try:
+        return load_parameter_file(path)
+    except ParameterFileError as exc:
+        raise UsageError(str(exc)) from None
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run ``cosimulate.py`` with ``argv``; return the exit code."""
     from softarm.plants.fmu import FmuError
@@ -86,7 +101,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         scenario = Scenario(
             controller=args.controller, reference=args.reference, amplitude=args.amplitude,
             frequency=args.frequency, duration=args.duration, dt=args.dt, comm_step=args.comm_step,
-            plant=parse_pairs(args.plant, "--plant pair"),
+            plant={**_plant_file(args.plant_file), **parse_pairs(args.plant, "--plant pair")},
             gains={k: number_or_text(v) for k, v in parse_pairs(args.gain, "--gain pair").items()},
             tip_load_g=args.tip_load_g, tip_load_direction=args.tip_load_direction, fmu=args.fmu)
         out = args.out if args.out is not None else Path("results") / f"{args.controller}-{args.reference}"

@@ -1,0 +1,94 @@
+"""Parameter file round trip, the FMU and cosimulate taking it, SSP parameter set in FMPy and libcosim."""
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from support import REPO_ROOT
+from softarm.identification.params_file import (ParameterFileError, load_parameter_file, plant_parameters,
+                                                write_parameter_file)
+from softarm.identification.ssp import write_ssd, write_ssv
+
+VALUES = {"k[1]": 1.2e-4, "k[2]": 2.5e-3, "k[3]": 2.0e-3, "k[4]": 1.9e-3, "k[5]": 7e-4, "k[6]": 1.1e-4,
+          "D": 2.4e-5, "alpha": 0.5, "A": 0.15, "beta": 1.1, "gamma": 0.5, "n": 3.0,
+          "L": 0.056, "m": 0.006, "g": 9.81}
+
+
+def test_round_trip_and_model(tmp_path):
+    path = tmp_path / "identified.toml"
+    write_parameter_file(path, VALUES, stderr={"D": 1e-7}, normalisation={"fixed": "A", "value": 0.15},
+                         fit={"rmse_rad": 0.005}, sources=[{"path": "a.csv", "sha256": "00", "role": "estimation"}])
+    assert load_parameter_file(path) == VALUES
+    params = plant_parameters(path)
+    assert params.k == (1.2e-4, 2.5e-3, 2.0e-3, 1.9e-3, 7e-4, 1.1e-4)
+    assert (params.alpha, params.D, params.beta) == (0.5, 2.4e-5, 1.1)
+
+
+def test_bad_files_listed(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[parameters]\nD = "x"\nfoo = 1\n')
+    with pytest.raises(ParameterFileError) as info:
+        load_parameter_file(bad)
+    assert len(info.value.problems) == 2
+    with pytest.raises(ParameterFileError):
+        load_parameter_file(tmp_path / "missing.toml")
+
+
+def test_fmu_and_cosimulate_take_the_file(tmp_path):
+    from softarm.paths import plant_fmu
+    from softarm.plants.fmu import FmuPlant
+
+    path = tmp_path / "identified.toml"
+    write_parameter_file(path, VALUES)
+    plant = FmuPlant(plant_fmu(2), parameters=load_parameter_file(path))
+    assert plant.parameters["alpha"] == 0.5 and plant.parameters["k[1]"] == 1.2e-4
+    plant.close()
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, str(REPO_ROOT / "scripts" / "cosimulate.py"), "--controller",
+                           "observer", "--reference", "sine", "--duration", "1", "--plant-file", str(path),
+                           "--out", str(out), "--no-plots", "--json"], capture_output=True, text=True,
+                          env=_env())
+    assert done.returncode == 0, done.stderr
+    assert '"alpha": 0.5' in done.stdout
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[parameters]\nalpha = true\n")
+    done = subprocess.run([sys.executable, str(REPO_ROOT / "scripts" / "cosimulate.py"), "--controller",
+                           "observer", "--reference", "sine", "--plant-file", str(bad)],
+                          capture_output=True, text=True, env=_env())
+    assert done.returncode == 2 and "parameters.alpha" in done.stderr
+
+
+def _env():
+    import os
+
+    return {**os.environ, "PYTHONPATH": str(REPO_ROOT / "pysrc")}
+
+
+def test_ssv_read_by_fmpy_and_libcosim(tmp_path):
+    from fmpy.ssp.ssd import read_ssv
+
+    from softarm.paths import plant_fmu
+
+    write_ssv(tmp_path / "identified.ssv", VALUES)
+    parameters = {p.name: float(p.value) for p in read_ssv(str(tmp_path / "identified.ssv")).parameters}
+    assert parameters == VALUES
+    pytest.importorskip("libcosimpy")
+    write_ssd(tmp_path, plant_fmu(2))
+    # In a child process: libcosim is native code, a crash there must not take the test run down.
+    script = textwrap.dedent(f"""
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimObserver import CosimObserver
+        ex = CosimExecution.from_ssp_file({str(tmp_path / 'SystemStructure.ssd')!r}, step_size=1_000_000)
+        i = ex.slave_index_from_instance_name("plant")
+        ref = {{v.name.decode(): v.reference for v in ex.slave_variables(i)}}
+        obs = CosimObserver.create_last_value()
+        ex.add_observer(obs)
+        ex.step()
+        print("VALUES", obs.last_real_values(i, [ref["D"], ref["k[1]"], ref["alpha"], ref["beta"]]))
+    """)
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr[-2000:]
+    line = [l for l in done.stdout.splitlines() if l.startswith("VALUES")][0]
+    assert line == "VALUES [2.4e-05, 0.00012, 0.5, 1.1]"

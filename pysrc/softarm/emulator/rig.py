@@ -81,6 +81,8 @@ class EmulatorOptions:
     physics_step: float = 1e-3
     fmi_version: int = 2
     faults: FaultPlan = field(default_factory=FaultPlan)
+    plant: dict = field(default_factory=dict)
+    """FMU parameter overrides of the emulated arm (e.g. from an identified.toml)."""
 
     def problems(self) -> List[str]:
         """Every invalid option (empty when valid)."""
@@ -168,7 +170,7 @@ class RigEmulator:
         from softarm.plants.fmu import FmuPlant
 
         return FmuPlant(plant_fmu(self.options.fmi_version), step_size=self.options.physics_step,
-                        instance_name="rig_emulator")
+                        instance_name="rig_emulator", parameters=self.options.plant)
 
     def open(self) -> EmulatorPorts:
         """Create the devices and pseudo-terminals and start the physics at rest."""
@@ -392,6 +394,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, help="noise seed (default emulator.seed)")
     parser.add_argument("--fmi-version", type=int, choices=(2, 3),
                         help="which committed plant FMU runs the physics (default emulator.fmi_version)")
+    parser.add_argument("--plant-file", metavar="PARAMS.toml",
+                        help="plant parameters of the emulated arm (a parameter file, "
+                             "docs/identification.md); the committed FMU's start values by default")
     parser.add_argument("--physics-step", type=float, default=1e-3, metavar="S",
                         help="FMU communication step [s] (default 0.001)")
     parser.add_argument("--realtime", action="store_true",
@@ -438,7 +443,15 @@ def options_from_args(args: argparse.Namespace, config) -> EmulatorOptions:
         seed=emu.seed if args.seed is None else args.seed,
         physics_step=args.physics_step,
         fmi_version=emu.fmi_version if args.fmi_version is None else args.fmi_version,
-        faults=plan)
+        faults=plan, plant=_plant_file(args.plant_file))
+
+
+def _plant_file(path) -> dict:
+    if path is None:
+        return {}
+    from softarm.identification.params_file import load_parameter_file
+
+    return load_parameter_file(path)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

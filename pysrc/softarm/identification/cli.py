@@ -208,7 +208,7 @@ def summary_of(outcome: dict, files: dict) -> dict:
 def write_outputs(out: Path, outcome: dict, ssv: bool = False, plots: bool = True) -> dict:
     """``identified.toml``, ``report.json``, plots and optionally ``identified.ssv``."""
     from softarm.identification.params_file import to_fmu_names, write_parameter_file
-    from softarm.identification.report import write_plots
+    from softarm.identification.report import effective_stiffness, write_plots
     from softarm.identification.ssp import write_ssv
     from softarm.simulation.files import write_json
 
@@ -241,6 +241,7 @@ def write_outputs(out: Path, outcome: dict, ssv: bool = False, plots: bool = Tru
                                           if n in result.free else None),
                                  "bounds": result.bounds.get(n)} for n in result.values},
               "free": result.free, "correlation": result.correlation.tolist(),
+              "effective_stiffness": effective_stiffness(result),
               "normalisation": norm.as_dict() if norm else None,
               "fit_rmse_rad": result.rmse, "validation_rmse_rad": outcome["validation_rmse_rad"],
               "nominal_fit_rmse_rad": outcome["nominal_fit_rmse_rad"],

@@ -176,7 +176,8 @@ class Problem:
             q, _ = (d.coarse if coarse else d.fine).simulate(p)
             parts.append(d.at_measurements(q) - d.log.meas_q)
         r = np.concatenate(parts)
-        return np.where(np.isfinite(r), r, 1e3)
+        # A diverging candidate: a large, finite, bounded penalty instead of inf/overflow.
+        return np.clip(np.where(np.isfinite(r), r, 1e3), -1e3, 1e3)
 
     def residual_and_jacobian(self, theta) -> Tuple[np.ndarray, np.ndarray]:
         """Residual and its Jacobian with respect to ``theta``."""

@@ -160,8 +160,15 @@ def read_log(path, time_column: Optional[str] = None, angle_column: Optional[str
     if len(bad_cells) > 20:
         problems.append(Problem(path, f"... and {len(bad_cells) - 20} more non-numeric cells"))
     t = values[t_name]
+    measured = np.ones(len(t), dtype=bool)
+    if f_name is not None:
+        frames = values[f_name]
+        measured = np.concatenate(([True], np.diff(frames) != 0)) | ~np.isfinite(frames)
     for n in names:
-        bad = np.flatnonzero(~np.isfinite(values[n]))
+        # Between tracker frames a HIL log leaves the raw angle empty (NaN): only
+        # the rows that carry a new frame must have one.
+        check = measured if n in (q_name, age_name) else np.ones(len(t), dtype=bool)
+        bad = np.flatnonzero(~np.isfinite(values[n]) & check)
         bad = [int(b) for b in bad if not any(p.location == f"{path}: line {b + 2}" for p in bad_cells)]
         if bad:
             lines = ", ".join(str(b + 2) for b in bad[:10]) + (f" and {len(bad) - 10} more" if len(bad) > 10 else "")
@@ -177,8 +184,7 @@ def read_log(path, time_column: Optional[str] = None, angle_column: Optional[str
         raise LogError(problems)
     q, u = values[q_name], values[u_name]
     if f_name is not None:
-        frames = values[f_name]
-        new = np.concatenate(([True], np.diff(frames) != 0))
+        new = measured
         meas_t = t[new] - (values[age_name][new] if age_name else 0.0)
         meas_q = q[new]
         keep = meas_t >= t[0]

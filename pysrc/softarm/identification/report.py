@@ -8,7 +8,7 @@ from typing import Dict, List
 
 import numpy as np
 
-__all__ = ["RELATIVE_SE_LIMIT", "CORRELATION_LIMIT", "warnings_of", "write_plots"]
+__all__ = ["RELATIVE_SE_LIMIT", "CORRELATION_LIMIT", "effective_stiffness", "warnings_of", "write_plots"]
 
 RELATIVE_SE_LIMIT = 0.5
 """A parameter whose standard error exceeds this fraction of its value is reported as not determined."""
@@ -40,6 +40,30 @@ def warnings_of(result) -> List[str]:
     if not result.converged:
         found.append(f"the local refinement stopped before converging: {result.message}")
     return found
+
+
+def effective_stiffness(result) -> Dict[str, dict]:
+    """Small-signal stiffness ``k_i (alpha + (1-alpha) A)`` with standard errors (delta method).
+
+    While ``|z|`` stays well below the Bouc-Wen bound, ``z`` is close to ``A q``
+    and the data determine this total stiffness much better than its split
+    into elastic and hysteretic parts (docs/identification.md section 3).
+    """
+    v = result.values
+    c = v["alpha"] + (1 - v["alpha"]) * v["A"]
+    index = {n: i for i, n in enumerate(result.free)}
+    out = {}
+    for i in range(1, 7):
+        name = f"k{i}"
+        grad = np.zeros(len(result.free))
+        partials = {name: c, "alpha": v[name] * (1 - v["A"]), "A": v[name] * (1 - v["alpha"])}
+        for p, g in partials.items():
+            if p in index:
+                grad[index[p]] = g
+        with np.errstate(invalid="ignore"):
+            var = float(grad @ result.covariance @ grad) if len(grad) else 0.0
+        out[f"{name}_eff"] = {"value": v[name] * c, "stderr": math.sqrt(var) if var >= 0 else math.nan}
+    return out
 
 
 def write_plots(folder, runs: List[dict], result, params) -> Dict[str, Path]:

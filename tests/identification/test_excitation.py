@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from softarm.control import CONTROLLERS, make_controller
+from softarm.control import CONTROLLERS, OpenLoopController
 from softarm.control.base import Measurement
 from softarm.excitation import (ChirpReference, CyclesReference, MultisineReference, StaircaseReference,
                                 identification_excitation)
@@ -37,19 +37,21 @@ def test_amplitudes_and_durations():
 
 
 def test_open_loop_controller_is_feedforward_only(nominal):
-    assert "open-loop" in CONTROLLERS
-    ctl = make_controller("open-loop", nominal, dt=0.01, gain=1.0)
+    # An excitation, not a tracking controller: kept out of the registry that the paper's
+    # comparisons run through.
+    assert "open-loop" not in CONTROLLERS
+    ctl = OpenLoopController(nominal, dt=0.01, gain=1.0)
     ref = (0.3, 0.2, -0.1)
     p = nominal
     expected = p.mass(0.3) * -0.1 + p.D * 0.2 + p.gravity(0.3) + p.stiffness(0.3) * 0.3
     assert ctl.step(0.0, Measurement(0.0, 0.0), ref) == pytest.approx(expected, rel=1e-12)
     assert ctl.step(0.0, Measurement(1.0, 5.0), ref) == pytest.approx(expected, rel=1e-12)
-    bounded = make_controller("open-loop", nominal, dt=0.01, u_max=1e-4)
+    bounded = OpenLoopController(nominal, dt=0.01, u_max=1e-4)
     assert bounded.step(0.0, Measurement(0.0, 0.0), ref) == pytest.approx(1e-4)
-    own = make_controller("open-loop", nominal, dt=0.01, excitation="identification")
+    own = OpenLoopController(nominal, dt=0.01, excitation="identification")
     sig = identification_excitation().sample(3.0)
     assert own.step(3.0, Measurement(0.0, 0.0), ref) == pytest.approx(
         p.mass(sig.q) * sig.ddq + p.D * sig.dq + p.gravity(sig.q) + p.stiffness(sig.q) * sig.q)
     with pytest.raises(ValueError):
-        make_controller("open-loop", nominal, dt=0.01, excitation="nope")
+        OpenLoopController(nominal, dt=0.01, excitation="nope")
     assert math.isnan(own.zhat)

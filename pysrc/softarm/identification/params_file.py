@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from typing import Dict, Mapping, Optional
 
 from softarm.errors import Problem, ProblemsError
+from softarm.tomlcompat import tomllib
 
 __all__ = ["FMU_UNITS", "ParameterFileError", "load_parameter_file", "plant_parameters",
            "to_fmu_names", "write_parameter_file"]

@@ -118,7 +118,7 @@ def test_make_reference(tmp_path):
     assert step.sample(0.6) == (0.2, 0.0, 0.0)
     path = _write(tmp_path / "ref.csv", "t,q\n0,0\n1,1\n")
     assert make_reference("csv", path=path).sample(0.5).q == pytest.approx(0.5)
-    with pytest.raises(ValueError, match="unknown reference 'ramp'; valid: csv, sine, step"):
+    with pytest.raises(ValueError, match="unknown reference 'ramp'; valid: chirp, csv, cycles, multisine, sine, staircase, step"):
         make_reference("ramp")
     with pytest.raises(ValueError, match=r"takes \['amplitude', 'frequency'\], not \['period'\]"):
         make_reference("sine", period=2.0)

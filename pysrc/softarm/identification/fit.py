@@ -68,19 +68,41 @@ class _Data:
     def __init__(self, log, geometry, symmetric, x0, coarse: bool):
         self.log = log
         self.fine = Simulator(log.t, log.u, geometry, symmetric, x0, max_step=FINE_STEP)
-        self.coarse = Simulator(log.t, log.u, geometry, symmetric, x0, max_step=COARSE_STEP) if coarse else None
-        t = log.t
-        idx = np.clip(np.searchsorted(t, log.meas_t, side="right") - 1, 0, len(t) - 2)
-        self.idx = idx
-        self.w = np.clip((log.meas_t - t[idx]) / (t[idx + 1] - t[idx]), 0.0, 1.0)
+        self.idx, self.w = _interpolation(log.t, log.meas_t)
+        self.coarse = None
+        if coarse:
+            # The global stage only ranks candidates: a log recorded faster than
+            # COARSE_STEP (1 kHz co-simulation, 100 Hz HIL) is simulated on a
+            # grid of about COARSE_STEP with the moment averaged over each block.
+            t_c, u_c = _decimate(log.t, log.u, COARSE_STEP)
+            self.coarse = Simulator(t_c, u_c, geometry, symmetric, x0, max_step=COARSE_STEP)
+            self.coarse_idx, self.coarse_w = _interpolation(t_c, log.meas_t)
 
-    def at_measurements(self, q_grid):
-        a, b = q_grid[self.idx], q_grid[self.idx + 1]
+    def at_measurements(self, q_grid, coarse: bool = False):
+        idx, w = (self.coarse_idx, self.coarse_w) if coarse else (self.idx, self.w)
+        a, b = q_grid[idx], q_grid[idx + 1]
         with np.errstate(invalid="ignore"):
-            return np.where(self.w > 0, (1 - self.w) * a + self.w * b, a)
+            return np.where(w > 0, (1 - w) * a + w * b, a)
 
     def jac_at_measurements(self, J):
         return (1 - self.w)[:, None] * J[self.idx] + self.w[:, None] * J[self.idx + 1]
+
+
+def _interpolation(t, meas_t):
+    """Interval index and weight of each measurement time on the grid ``t``."""
+    idx = np.clip(np.searchsorted(t, meas_t, side="right") - 1, 0, len(t) - 2)
+    return idx, np.clip((meas_t - t[idx]) / (t[idx + 1] - t[idx]), 0.0, 1.0)
+
+
+def _decimate(t, u, step: float):
+    """Grid of every k-th time (k so that the spacing is about ``step``), ``u`` time-averaged per block."""
+    k = max(1, int(round(step / float(np.median(np.diff(t))))))
+    if k == 1:
+        return t, u
+    edges = np.arange(0, len(u), k)
+    t_c = np.append(t[edges], t[-1])
+    work = np.add.reduceat(u * np.diff(t), edges)
+    return t_c, work / np.diff(t_c)
 
 
 @dataclass
@@ -174,7 +196,7 @@ class Problem:
         parts = []
         for d in self.data:
             q, _ = (d.coarse if coarse else d.fine).simulate(p)
-            parts.append(d.at_measurements(q) - d.log.meas_q)
+            parts.append(d.at_measurements(q, coarse) - d.log.meas_q)
         r = np.concatenate(parts)
         # A diverging candidate: a large, finite, bounded penalty instead of inf/overflow.
         return np.clip(np.where(np.isfinite(r), r, 1e3), -1e3, 1e3)

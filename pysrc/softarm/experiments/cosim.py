@@ -52,6 +52,9 @@ def build_parser(prog: str = "softarm-cosimulate") -> OneLineParser:
                              "multiple of it; the moment is held in between)")
     parser.add_argument("--plant", action="append", metavar="NAME=VALUE", default=[],
                         help="set a plant FMU parameter (repeatable); the controller keeps the nominal values")
+    parser.add_argument("--plant-file", type=Path, default=None, metavar="PARAMS.toml",
+                        help="plant parameters from a parameter file (identify.py's identified.toml, "
+                             "docs/identification.md); --plant pairs override it")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE", default=[],
                         help="set a controller gain (observer: Kc, lam, Lobs; adaptive: F, lam_a, Gamma)")
     parser.add_argument("--tip-load-g", type=float, default=0.0, metavar="GRAMS",
@@ -97,7 +100,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         scenario = Scenario(
             controller=args.controller, reference=args.reference, amplitude=args.amplitude,
             frequency=args.frequency, duration=args.duration, dt=args.dt, comm_step=args.comm_step,
-            plant={k: number_or_text(v) for k, v in parse_pairs(args.plant, "--plant pair").items()},
+            plant={**_plant_file(args.plant_file),
+                   **{k: number_or_text(v) for k, v in parse_pairs(args.plant, "--plant pair").items()}},
             gains={k: number_or_text(v) for k, v in parse_pairs(args.gain, "--gain pair").items()},
             tip_load_g=args.tip_load_g, tip_load_direction=args.tip_load_direction, fmu=args.fmu,
             record_every=args.record_every)
@@ -126,6 +130,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     where = ("; kept " + ", ".join(str(p) for p in outcome.files.values())) if outcome.save_interrupted \
         else f"; results so far written to {out}"
     return fail(prog, f"{result.message}{where}", code)
+
+
+def _plant_file(path) -> dict:
+    """FMU overrides of ``--plant-file`` (empty without one); a bad file raises a ProblemsError."""
+    if path is None:
+        return {}
+    from softarm.identification.params_file import load_parameter_file
+
+    return load_parameter_file(path)
 
 
 def _reporter(scenario: Scenario):

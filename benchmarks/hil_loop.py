@@ -68,7 +68,7 @@ def main(argv=None) -> int:
     parser.add_argument("--duration", type=float, default=60.0, metavar="S")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--tracker-backend", choices=("auto", "ndicapi", "pyserial"), default="auto",
-                        help="tracker.backend of the run (default auto: ndicapi on the pseudo-terminal)")
+                        help="tracker.backend of the run (default auto: pyserial)")
     parser.add_argument("--realtime", action="store_true",
                         help="run loop and emulator under SCHED_FIFO (softarm.rig.realtime)")
     args = parser.parse_args(argv)

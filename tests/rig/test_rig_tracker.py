@@ -82,6 +82,30 @@ def test_each_bad_setting_has_its_own_message_and_nothing_is_opened(monkeypatch)
 def test_auto_backend():
     assert TrackerSettings(port="socket://h:1").resolved_backend() == "pyserial"
     assert TrackerSettings(port="/dev/ttyUSB0", backend="pyserial").resolved_backend() == "pyserial"
+    # Not ndicapi, even where it is installed: its C parser crashes on some replies.
+    assert TrackerSettings(port="/dev/ttyUSB0").resolved_backend() == "pyserial"
+    assert TrackerSettings(port="/dev/ttyUSB0", backend="ndicapi").resolved_backend() == "ndicapi"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ndicapy") is None, reason="ndicapi not installed")
+def test_ndicapi_runs_outside_the_host_process_and_its_crash_is_a_tracker_error(server):
+    import os
+    import signal
+    import sys
+
+    tracker = AuroraTracker(TrackerSettings(port=server.name, backend="ndicapi"))
+    tracker.connect()
+    try:
+        assert "ndicapy" not in sys.modules  # never loaded into the host
+        tracker.start()
+        worker = tracker._backend._worker._process
+        os.kill(worker.pid, signal.SIGSEGV)  # what ndicapi did on a garbled BX reply
+        error = read_error(tracker)
+        assert error is not None and error.kind == "crashed"
+        assert "SIGSEGV" in str(error) and "pyserial" in str(error)
+    finally:
+        tracker.close()
+        tracker.close()
 
 
 def test_from_rig_config():

@@ -20,8 +20,9 @@ pays only a lock. ``docs/tracker.md`` gives the measured latencies.
 Backends (``settings.backend``): ``"pyserial"`` is the project's NDI subset
 (:mod:`softarm.rig.protocols.ndi`) over any pyserial URL; ``"ndicapi"`` goes
 through ndicapi, the library scikit-surgerynditracker is built on, and
-needs a device path; ``"auto"`` takes ndicapi for device paths when it is
-installed and pyserial otherwise.
+needs a device path, and runs in a child process
+(:mod:`softarm.rig.ndicapi_worker`) because its C parser crashes on some
+byte sequences; ``"auto"`` is pyserial, which checks every reply in Python.
 """
 
 from __future__ import annotations
@@ -86,7 +87,8 @@ class TrackerError(RuntimeError):
     """The tracker failed; the message says what to check.
 
     ``kind`` is ``"vanished"`` (port gone), ``"timeout"`` (no reply),
-    ``"protocol"`` (corrupted or unexpected replies), ``"device"`` (the
+    ``"protocol"`` (corrupted or unexpected replies), ``"crashed"`` (the
+    ndicapi library died on a reply, in its worker process), ``"device"`` (the
     Aurora refused a command or there is no sensor) or ``"state"`` (wrong
     life-cycle order).
     """
@@ -153,15 +155,9 @@ class TrackerSettings:
 
     def resolved_backend(self) -> str:
         """The backend ``"auto"`` stands for on this machine."""
-        if self.backend != "auto":
-            return self.backend
-        if "://" in self.port:
-            return "pyserial"
-        try:
-            import ndicapy  # noqa: F401
-        except ImportError:
-            return "pyserial"
-        return "ndicapi"
+        # Not ndicapi: its C parser crashes on some byte sequences (docs/tracker.md), and
+        # although it runs in a child process here, a crash still ends the run.
+        return "pyserial" if self.backend == "auto" else self.backend
 
 
 class FrameClock:
@@ -462,6 +458,8 @@ class AuroraTracker:
             "protocol": f"garbled replies from the tracker on {port!r}; check the cable, the baud rate "
                         f"({self.settings.baud}) and that no other program uses the port",
             "device": f"the tracker refused a command; {CHECK_SENSOR}",
+            "crashed": f"garbled replies from the tracker on {port!r}; check the cable, the baud rate "
+                       f"({self.settings.baud}) and that no other program uses the port",
         }[exc.kind]
         return TrackerError(f"{doing}: {exc}. {advice}", exc.kind)
 

@@ -5,7 +5,7 @@ Both backends offer the same small interface to
 ``open()``, ``handshake() -> (firmware text, handle list)``, ``start()``,
 ``poll() -> [ToolTransform]``, ``stop()``, ``close()``; each raises
 :class:`BackendError` with a ``kind`` (``"vanished"``, ``"timeout"``,
-``"protocol"``, ``"device"``) that the adapter turns into a
+``"protocol"``, ``"device"``, ``"crashed"``: ndicapi died in its worker) that the adapter turns into a
 :class:`~softarm.rig.tracker.TrackerError` saying what to check.
 
 Only the one configured port is ever opened: neither backend enumerates or
@@ -264,133 +264,58 @@ class SerialBackend:
 
 
 class NdicapiBackend:
-    """The same exchanges through ndicapi (module ``ndicapy``), the NDI library of the field.
+    """The same exchanges through ndicapi (module ``ndicapy``), in a child process.
 
-    ndicapi opens device paths only (no pyserial URLs), adjusts the host's
-    baud rate itself after COMM, and parses BX/TX in C. Its blocking calls
-    release the GIL (measured: a 1 kHz Python thread kept running during a
-    0.5 s reply), so its reader thread does not stall the control loop.
+    ndicapi parses the device's replies in C and cannot be made safe against
+    arbitrary bytes from the port (``docs/tracker.md``, "ndicapi and stray
+    bytes"): a BX reply with a bad CRC whose bytes are not valid UTF-8 makes
+    its Python wrapper release a NULL object (segmentation fault; reproduced
+    with ``XYZ`` written into the tracker line), and its Unix serial read
+    keeps reading 2047 bytes at a growing offset into a 2048-byte buffer
+    until a reply ends. So ndicapi never runs in the host process: the
+    calls go to :mod:`softarm.rig.ndicapi_worker`, a child process that owns
+    the port; if ndicapi crashes there, the host sees a ``"crashed"``
+    :class:`BackendError` (the rig faults and vents) instead of dying.
+    ``auto`` does not pick this backend.
     """
 
     def __init__(self, settings):
         self.settings = settings
-        self._device = None
-        self._handle_byte = b""
-        self._ndicapy = None
+        self._worker = None
 
     def open(self) -> None:
-        """``ndiOpen`` the configured device path."""
-        try:
-            import ndicapy
-        except ImportError as exc:
-            raise BackendError("device", "backend 'ndicapi' needs the ndicapi package "
-                                         "(pip install scikit-surgerynditracker)") from exc
-        self._ndicapy = ndicapy
-        self._device = ndicapy.ndiOpen(self.settings.port)
-        if not self._device:
-            raise BackendError("vanished", f"ndicapi cannot open {self.settings.port!r}")
+        """Start the worker process and ``ndiOpen`` the configured device path in it."""
+        from .ndicapi_worker import WorkerClient
 
-    # ndicapi's own error codes (ndicapy.NDI_BAD_CRC ... NDI_PROBE_FAIL).
-    _KINDS = {0x100: "protocol", 0x101: "vanished", 0x102: "device", 0x103: "timeout",
-              0x104: "vanished", 0x105: "vanished", 0x106: "timeout", 0x107: "timeout"}
-
-    def _command(self, text: str):
-        try:
-            reply = self._ndicapy.ndiCommand(self._device, text)
-            failure = ""
-        except OSError as exc:  # ndicapy raises on any error; the code stays in the device
-            failure = str(exc)
-        error = self._ndicapy.ndiGetError(self._device)
-        if error or failure:
-            kind = self._KINDS.get(error, "device")
-            raise BackendError(kind, f"{text}: {failure or self._ndicapy.ndiErrorString(error)} (0x{error:X})")
-        return reply
+        self._worker = WorkerClient()
+        self._worker.call("open", self.settings)
 
     def handshake(self) -> Tuple[str, List[int]]:
         """Same sequence as :meth:`SerialBackend.handshake`, through ndicapi."""
-        api = self._ndicapy
-        try:
-            self._command("INIT:")
-        except BackendError as exc:
-            if exc.kind == "device":  # still tracking for a host that died without TSTOP
-                self._command("TSTOP:")
-                self._command("INIT:")
-            else:
-                self._reset_and_init()
-        if self.settings.baud != 9600:
-            self._command(f"COMM:{ndi.comm_args(self.settings.baud)}")
-        firmware = api.ndiVER(self._device, 0)
-        if self.settings.rom_path:
-            self._command(f"PHRQ:{TOOL_REQUEST}")
-            handle = int(api.ndiGetPHRQHandle(self._device))
-            # Not ndiPVWRFromFile: like ndiProbe it holds the GIL for the whole transfer.
-            for address, chunk in rom_chunks(Path(self.settings.rom_path)):
-                self._command(f"PVWR:{handle:02X}{address:04X}{chunk}")
-        for _ in range(4):
-            self._command("PHSR:02")
-            count = api.ndiGetPHSRNumberOfHandles(self._device)
-            if not count:
-                break
-            for handle in [api.ndiGetPHSRHandle(self._device, i) for i in range(count)]:
-                self._command(f"PINIT:{handle:02X}")
-        self._command("PHSR:03")
-        for handle in [api.ndiGetPHSRHandle(self._device, i)
-                       for i in range(api.ndiGetPHSRNumberOfHandles(self._device))]:
-            self._command(f"PENA:{handle:02X}D")
-        self._command("PHSR:04")
-        handles = [api.ndiGetPHSRHandle(self._device, i) for i in range(api.ndiGetPHSRNumberOfHandles(self._device))]
-        return firmware, handles
-
-    def _reset_and_init(self) -> None:
-        """Serial break, RESET, INIT (ndicapi's ndiRESET waits up to 5 s for RESET)."""
-        try:
-            self._ndicapy.ndiRESET(self._device)
-        except OSError as exc:
-            raise BackendError("timeout", f"no reply to INIT and no RESET after a serial break: {exc}") from exc
-        self._command("INIT:")
+        firmware, handles = self._worker.call("handshake")
+        return firmware, list(handles)
 
     def select(self, handle: int) -> None:
         """The handle :meth:`poll` reports (ndicapi is asked per handle)."""
-        self._handle_byte = bytes([handle])
+        self._worker.call("select", handle)
 
     def start(self) -> None:
         """TSTART."""
-        self._command("TSTART:")
+        self._worker.call("start")
 
     def poll(self) -> List[ndi.ToolTransform]:
-        """One BX (or TX) round trip; the selected handle's transform."""
-        api, dev, h = self._ndicapy, self._device, self._handle_byte
-        option = f"{ndi.REPLY_TRANSFORMS | ndi.REPLY_ALL_TRANSFORMS:04X}"
-        if self.settings.reply == "tx":
-            self._command(f"TX:{option}")
-            values, port_status, frame = api.ndiGetTXTransform(dev, h), api.ndiGetTXPortStatus(dev, h), \
-                api.ndiGetTXFrame(dev, h)
-        else:
-            self._command(f"BX:{option}")
-            values, port_status, frame = api.ndiGetBXTransform(dev, h), api.ndiGetBXPortStatus(dev, h), \
-                api.ndiGetBXFrame(dev, h)
-        handle = h[0]
-        if isinstance(values, str):  # "MISSING" or "DISABLED"
-            return [ndi.missing_transform(handle, int(port_status), int(frame), values == "DISABLED")]
-        return [ndi.ToolTransform(handle, ndi.HANDLE_VALID, tuple(values[:4]), tuple(values[4:7]), values[7],
-                                  int(port_status), int(frame))]
+        """One BX (or TX) round trip in the worker; the selected handle's transform."""
+        return [ndi.ToolTransform(*entry) for entry in self._worker.call("poll")]
 
     def discard_input(self) -> None:
         """Nothing to do: ndicapi flushes on its own."""
 
     def stop(self) -> None:
         """TSTOP."""
-        self._command("TSTOP:")
+        self._worker.call("stop")
 
     def close(self, polite: bool = True) -> None:
-        """Return to 9600 baud (if ``polite``, best effort) and ``ndiClose``. Safe twice."""
-        device, self._device = self._device, None
-        if device is None:
-            return
-        try:
-            if polite and self.settings.baud != 9600:
-                self._ndicapy.ndiCommand(device, f"COMM:{ndi.comm_args(9600)}")
-        except Exception:  # noqa: BLE001
-            pass
-        finally:
-            self._ndicapy.ndiClose(device)
+        """Return to 9600 baud (if ``polite``, best effort), ``ndiClose``, end the worker. Safe twice."""
+        worker, self._worker = self._worker, None
+        if worker is not None:
+            worker.close(polite)

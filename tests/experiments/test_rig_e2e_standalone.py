@@ -1,0 +1,60 @@
+"""The standalone two-command path and what a lab engineer meets on it (real ptys, separate processes).
+
+The emulator runs as ``scripts/rig_emulator.py --json`` on its own; the host
+is ``scripts/hil_experiment.py`` given the two ports, as on the rig.
+"""
+
+import importlib.util
+import json
+import os
+import subprocess
+import time
+
+import pytest
+
+from support.rig_hil_runs import env, read_run, write_config
+from support.rig_standalone import hil_on_ports, standalone_emulator, wait_for_rows
+
+PERIOD = 0.01
+
+
+def first_vent_after(events, monotonic):
+    vents = [e for e in events if e.kind == "vent" and e.monotonic >= monotonic - PERIOD]
+    assert vents, f"the emulator saw no vent after the fault: {events}"
+    return vents[0]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("backend", ["pyserial", pytest.param("ndicapi", marks=pytest.mark.skipif(
+    importlib.util.find_spec("ndicapy") is None, reason="ndicapi not installed"))])
+def test_stray_bytes_on_the_tracker_line_fault_cleanly_with_venting(tmp_path, backend):
+    # Bytes written into the tracker pty reach the emulated Aurora in front of the next
+    # poll ("XYZBX:0801..."): it answers ERROR04 (bad CRC) to a BX. ndicapi's Python
+    # wrapper crashed the host on that reply (rc 139, no VENT): ndicapi now runs in a
+    # worker process, so the host sees a tracker fault, vents and exits 3.
+    config = write_config(tmp_path, f'\n[tracker]\nbackend = "{backend}"\n')
+    events = tmp_path / "emulator_events.jsonl"
+    with standalone_emulator(events, "--noise-rad=0.002") as ports:
+        proc = subprocess.Popen(hil_on_ports(ports, tmp_path, "--duration", "10", "--no-plots",
+                                             "--config", str(config)),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env())
+        try:
+            assert wait_for_rows(tmp_path), "the HIL loop did not start"
+            fd = os.open(ports["tracker_port"], os.O_WRONLY | os.O_NOCTTY)
+            try:
+                os.write(fd, b"XYZ")
+            finally:
+                os.close(fd)
+            out, err = proc.communicate(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        time.sleep(0.2)
+    assert proc.returncode == 3, (proc.returncode, err)
+    summary = json.loads(out.splitlines()[-1])
+    assert summary["fault"] == "serial_error", summary
+    assert "all chambers were vented" in err
+    data, meta, log = read_run(tmp_path)
+    assert meta["plant"]["tracker_backend"] == ("NdicapiBackend" if backend == "ndicapi" else "SerialBackend")
+    vent = first_vent_after(log, meta["fault"]["detected_monotonic"])
+    assert vent.detail == "command" and vent.monotonic - meta["fault"]["detected_monotonic"] <= PERIOD

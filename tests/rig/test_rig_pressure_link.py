@@ -392,13 +392,19 @@ def test_non_finite_setpoint_vents_and_raises(serve):
     assert wait_for(lambda: server.device.vented)
 
 
-def test_socket_url_against_the_device():
-    device = PressureDevice()
-    listener = socket.create_server(("127.0.0.1", 0))
-    port = listener.getsockname()[1]
+class SocketDeviceServer:
+    """Serves a PressureDevice on a TCP socket (``socket://127.0.0.1:PORT``), in a thread."""
 
-    def serve_one():
-        conn, _ = listener.accept()
+    def __init__(self, device):
+        self.device = device
+        self.listener = socket.create_server(("127.0.0.1", 0))
+        self.name = f"socket://127.0.0.1:{self.listener.getsockname()[1]}"
+        self.lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        conn, _ = self.listener.accept()
         with conn:
             conn.settimeout(0.001)
             while True:
@@ -408,21 +414,39 @@ def test_socket_url_against_the_device():
                         return
                 except socket.timeout:
                     data = b""
-                out = device.receive(data, time.monotonic()) if data else device.tick(time.monotonic())
+                except OSError:
+                    return
+                with self.lock:
+                    out = self.device.receive(data, time.monotonic()) if data else self.device.tick(time.monotonic())
                 if out:
                     conn.sendall(out)
 
-    thread = threading.Thread(target=serve_one, daemon=True)
-    thread.start()
+    def close(self):
+        self._thread.join(1.0)
+        self.listener.close()
+
+
+@pytest.mark.parametrize("ack_mode", ["sync", "pipelined"])
+@pytest.mark.parametrize("transport", ["pty", "socket"])
+def test_every_documented_url_kind_in_every_ack_mode(serve, transport, ack_mode):
+    # pyserial's socket:// in_waiting reports 0 or 1 whatever is buffered; a host that read
+    # in_waiting bytes per period took one byte of each 13-byte ACK and failed at the
+    # third setpoint in pipelined mode. 300 setpoints at a 5 ms period, every ACK checked.
+    device = PressureDevice(p_max=2.5, watchdog_timeout=0.1)
+    server = serve(device) if transport == "pty" else SocketDeviceServer(device)
     try:
-        link = PressureLink(f"socket://127.0.0.1:{port}", ack_mode="sync", ack_timeout=ACK_TIMEOUT)
+        link = PressureLink(server.name, ack_mode=ack_mode, ack_timeout=ACK_TIMEOUT)
         assert link.connect().channels == 3
         link.start()
-        link.set_pressures((0.25, 0.5, 0.75))
-        assert device.pressures == (0.25, 0.5, 0.75)
-        link.stop()
-        assert device.vented
+        for k in range(300):
+            p = (k % 1000) / 1000  # whole mbar, so what is sent is exactly this
+            assert link.set_pressures((p, 2 * p, 0.5)) == (p, 2 * p, 0.5)
+            time.sleep(0.005)
+        link.stop()  # settles every outstanding ACK first
+        assert link.unacknowledged == 0 and link.last_ack.pressures == (0.0, 0.0, 0.0)
+        # HELLO, ARM, 300 setpoints, VENT: every frame reached the device intact.
+        assert device.vented and device.frames_received == 303 and device.corrupt_frames == 0
         link.close()
     finally:
-        thread.join(1.0)
-        listener.close()
+        if transport == "socket":
+            server.close()

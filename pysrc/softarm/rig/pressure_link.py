@@ -31,6 +31,10 @@ _HINT_WIRE = ("check the cable, the port name, that the baud rate matches the fi
               "and that nothing else has the port open")
 
 
+MAX_READ = 4096
+"""Most bytes taken from the port in one read pass (about 300 ACKs)."""
+
+
 class PressureLinkError(RuntimeError):
     """The pressure link failed; VENT was sent first (if the port still worked).
 
@@ -359,8 +363,17 @@ class PressureLink:
         return seq
 
     def _read_frames(self, tolerate_corrupt: bool = False) -> None:
+        """Read what has arrived (waiting at most the port's timeout for a first byte) and decode it."""
         try:
             data = self._port.read(max(1, self._port.in_waiting))
+            # Then everything else already buffered: in_waiting is a count on a serial
+            # port but only 0 or 1 ("something") on pyserial's socket://, so read until
+            # it says nothing is left (bounded, so a flooding device cannot hold the loop).
+            while data and len(data) < MAX_READ:
+                more = self._port.in_waiting
+                if not more:
+                    break
+                data += self._port.read(more)
         except (serial.SerialException, OSError) as exc:
             self._fail(f"read failed ({exc}): the port vanished? " + _HINT_WIRE, "vanished")
         frames, outcomes = self._decoder.feed_with_errors(data)

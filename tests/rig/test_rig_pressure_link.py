@@ -353,6 +353,21 @@ def test_silent_port_fails_the_handshake(serve):
         os.close(slave)
 
 
+@pytest.mark.parametrize("device_watchdog, accepted", [(5.0, False), (0.101, False), (0.1, True), (0.05, True)])
+def test_a_device_slower_than_the_watchdog_limit_is_refused(serve, device_watchdog, accepted):
+    server = serve(PressureDevice(watchdog_timeout=device_watchdog))
+    link = PressureLink(server.name, watchdog_limit=0.1, ack_timeout=ACK_TIMEOUT)
+    if accepted:
+        assert link.connect().watchdog_timeout == device_watchdog
+        link.close()
+        return
+    with pytest.raises(PressureLinkError) as info:
+        link.connect()
+    assert_safe_failure(info, link, f"device watchdog {device_watchdog:g} s is longer than "
+                                    "limits.watchdog_timeout 0.1 s", "handshake")
+    assert server.device.state == DeviceState.DISARMED  # never armed
+
+
 def test_loopback_is_detected():
     # loop:// echoes the host's own HELLO back: not a device.
     link = PressureLink("loop://", connect_timeout=0.1)

@@ -97,6 +97,10 @@ class PressureLink:
         older than ``ack_timeout`` is a fault (after a brief last wait).
     connect_timeout
         Longest wait for the HELLO reply [s].
+    watchdog_limit
+        Longest device watchdog accepted [s] (``limits.watchdog_timeout``): the
+        handshake refuses a device that would take longer to vent on its own
+        than the host's messages promise.
     serial_for_url
         Port factory (``serial.serial_for_url``); replaceable for tests.
 
@@ -108,7 +112,7 @@ class PressureLink:
 
     def __init__(self, port: str, baud: int = 115200, *, p_max: float = 2.0, ack_timeout: float = 0.02,
                  heartbeat_period: float = 0.02, ack_mode: str = "pipelined", connect_timeout: float = 1.0,
-                 serial_for_url: Optional[Callable[..., serial.SerialBase]] = None):
+                 watchdog_limit: float = 0.1, serial_for_url: Optional[Callable[..., serial.SerialBase]] = None):
         problems = []
         if not isinstance(port, str) or not port.strip():
             problems.append(f"port must be a pyserial URL such as /dev/ttyACM0, not {port!r}")
@@ -117,7 +121,7 @@ class PressureLink:
         if not (isinstance(p_max, (int, float)) and 0 < p_max <= P_MAX_HARDWARE):
             problems.append(f"p_max must be in (0, {P_MAX_HARDWARE}] bar, not {p_max!r}")
         for name, value in (("ack_timeout", ack_timeout), ("heartbeat_period", heartbeat_period),
-                            ("connect_timeout", connect_timeout)):
+                            ("connect_timeout", connect_timeout), ("watchdog_limit", watchdog_limit)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 problems.append(f"{name} must be a positive number of seconds, not {value!r}")
         if ack_mode not in ("sync", "pipelined"):
@@ -131,6 +135,7 @@ class PressureLink:
         self.heartbeat_period = float(heartbeat_period)
         self.ack_mode = ack_mode
         self.connect_timeout = float(connect_timeout)
+        self.watchdog_limit = float(watchdog_limit)
         self._factory = serial_for_url or serial.serial_for_url
         self._port: Optional[serial.SerialBase] = None
         self._decoder = wire.FrameDecoder()
@@ -152,7 +157,8 @@ class PressureLink:
         settings = dict(port=config.ports.pressure_port, baud=config.ports.pressure_baud,
                         p_max=config.limits.p_max, ack_timeout=config.limits.ack_timeout,
                         heartbeat_period=config.limits.heartbeat_period,
-                        ack_mode=config.ports.pressure_ack_mode)
+                        ack_mode=config.ports.pressure_ack_mode,
+                        watchdog_limit=config.limits.watchdog_timeout)
         settings.update(kwargs)
         return cls(**settings)
 
@@ -214,6 +220,10 @@ class PressureLink:
         if info.watchdog_timeout <= self.heartbeat_period:
             problems.append(f"device watchdog {info.watchdog_timeout:g} s is not longer than the heartbeat "
                             f"period {self.heartbeat_period:g} s: lower limits.heartbeat_period")
+        if info.watchdog_timeout > self.watchdog_limit + 0.5e-3:  # the wire carries whole ms
+            problems.append(f"device watchdog {info.watchdog_timeout:g} s is longer than "
+                            f"limits.watchdog_timeout {self.watchdog_limit:g} s: the device would vent that late "
+                            "if the host stopped; set the firmware's watchdog to at most the limit")
         if problems:
             self._fail("; ".join(problems), "handshake")
         self.device = info

@@ -88,7 +88,7 @@ def test_adaptive_controller_tracks_on_the_emulated_rig(tmp_path):
     make the loop unstable (angle limit tripped near 3 s: the co-simulated
     chain shows the same), which is why the rig default is lower."""
     proc, summary = run_hil(tmp_path, "--controller", "adaptive", "--reference", "sine",
-                            "--duration", "8")
+                            "--duration", "8", "--emulator-arg=--paper-noise")
     assert proc.returncode == 0, proc.stderr
     assert summary["stop_reason"] == "completed"
     # Paper, Table 1: the adaptive controller's experimental sine RMSE is

@@ -58,3 +58,30 @@ def test_stray_bytes_on_the_tracker_line_fault_cleanly_with_venting(tmp_path, ba
     assert meta["plant"]["tracker_backend"] == ("NdicapiBackend" if backend == "ndicapi" else "SerialBackend")
     vent = first_vent_after(log, meta["fault"]["detected_monotonic"])
     assert vent.detail == "command" and vent.monotonic - meta["fault"]["detected_monotonic"] <= PERIOD
+
+
+@pytest.mark.slow
+def test_the_documented_two_command_path_works_with_defaults(tmp_path):
+    # Exactly docs/hil.md: scripts/rig_emulator.py --json, then hil_experiment.py with its two
+    # ports, no configuration file, default noise (0.005 rad) and default rest-pose capture
+    # (40 frames). It used to fault at start-up (rest_pose) with the emulator's defaults.
+    for attempt in range(2):
+        events = tmp_path / "emulator_events.jsonl"
+        events.unlink(missing_ok=True)
+        with standalone_emulator(events) as ports:
+            proc = subprocess.run(hil_on_ports(ports, tmp_path, "--duration", "4", "--no-plots"),
+                                  capture_output=True, text=True, env=env(), timeout=120)
+        summary = json.loads(proc.stdout.splitlines()[-1])
+        # Run once more only when the host itself was frozen (the fault message says so).
+        if summary["stop_reason"] == "completed" or "host loop was late" not in summary["message"]:
+            break
+    assert proc.returncode == 0, (summary, proc.stderr)
+    data, meta, _ = read_run(tmp_path)
+    assert summary["stop_reason"] == "completed" and summary["steps"] == 400
+    stats = meta["rest_pose_stats"]
+    # The noise the check measured is the emulator's default (0.005 rad per axis, 40 frames:
+    # the estimate's standard error is about 10 %).
+    assert stats["noise"] == pytest.approx(0.005, rel=0.35)
+    # The sine of eq. (37) is tracked: the RMSE with 0.005 rad noise lies between the
+    # noiseless (0.006-0.010 rad) and the 0.035 rad (0.032-0.033 rad) runs of docs/hil.md.
+    assert 0.004 < summary["rmse"] < 0.033

@@ -86,3 +86,56 @@ def test_mean_orientation_with_flipped_signs_and_its_spread():
     assert spread == pytest.approx(0.01, rel=1e-3)
     with pytest.raises(ValueError):
         ori.mean_orientation([])
+
+
+def _capture(rng, n, sigma, drift=0.0, swing=0.0):
+    """n frames of a tilted rest pose with independent noise of sigma per axis (as the emulated
+    Aurora), tilting by ``drift`` over the capture or swinging by ``swing`` at 0.7 Hz (40 Hz)."""
+    rest = ori.normalized(ori.from_axis_angle((1.0, 1.0, 0.0), 0.7))
+    out = []
+    for k in range(n):
+        q = ori.multiply(rest, ori.from_axis_angle((0.0, 1.0, 0.0),
+                                                   drift * k / (n - 1) + swing * math.sin(2 * math.pi * 0.7 * k / 40)))
+        for axis in np.eye(3):
+            q = ori.multiply(q, ori.from_axis_angle(axis, rng.normal(0.0, sigma)))
+        out.append(q)
+    return out
+
+
+def _moving(stats, max_drift=0.005, max_spread=0.02, sigmas=6.0):
+    """The rig plant's rule (softarm.rig.plant.RigPlant._capture_rest_pose, REST_POSE_SIGMAS = 6)."""
+    return stats.drift > max_drift + sigmas * stats.drift_noise or stats.spread > max_spread + sigmas * stats.noise
+
+
+def test_rest_pose_noise_and_drift_estimates_follow_the_noise_model():
+    # Successive differences of independent frames have twice the noise variance: the
+    # estimate over 200 captures of 40 frames is within 3 % of the noise put in; the
+    # drift (difference of two means of 20) has 2 sigma / sqrt(40) per axis.
+    rng = np.random.default_rng(0)
+    for sigma in (0.005, 0.035):
+        stats = [ori.rest_pose_stats(_capture(rng, 40, sigma)) for _ in range(200)]
+        assert np.mean([s.noise for s in stats]) == pytest.approx(sigma, rel=0.03)
+        drifts = np.array([s.drift for s in stats])
+        # |drift| of a 3-D normal vector with that sigma per axis: RMS = sqrt(3) sigma_d.
+        assert math.sqrt(np.mean(drifts ** 2)) == pytest.approx(math.sqrt(3) * 2 * sigma / math.sqrt(40), rel=0.15)
+
+
+@pytest.mark.parametrize("sigma", [0.0, 0.005, 0.035])
+def test_a_still_arm_passes_the_rest_pose_check_at_any_configured_noise(sigma):
+    # The former rule (largest deviation of 40 raw frames <= 0.02 rad) failed every
+    # still capture at the paper's 0.035 rad and a few per cent at 0.005 rad.
+    rng = np.random.default_rng(1)
+    captures = [_capture(rng, 40, sigma) for _ in range(300)]
+    assert not any(_moving(ori.rest_pose_stats(c)) for c in captures)
+    if sigma == 0.035:
+        assert all(ori.mean_orientation(c)[1] > 0.02 for c in captures)
+
+
+@pytest.mark.parametrize("sigma, drift, swing", [(0.0, 0.02, 0.0), (0.005, 0.05, 0.0), (0.005, 0.0, 0.03),
+                                                  (0.035, 0.2, 0.0), (0.035, 0.0, 0.15)])
+def test_a_moving_arm_fails_the_rest_pose_check(sigma, drift, swing):
+    # Detection limits (measured over 200 captures of 40 frames, 6 sigma rule): a drift of
+    # 0.05 rad within the capture at 0.005 rad noise, 0.2 rad at 0.035 rad; more frames
+    # (calibration.rest_pose_samples) lower them as 1 / sqrt(n).
+    rng = np.random.default_rng(2)
+    assert all(_moving(ori.rest_pose_stats(_capture(rng, 40, sigma, drift, swing))) for _ in range(100))

@@ -297,3 +297,20 @@ def test_a_missing_first_frame_is_a_fault():
     with pytest.raises(safety.MissingFrame):
         plant.start()
     assert log[-1] == "vent"
+
+
+def test_an_arm_moving_during_the_rest_pose_capture_is_a_fault_before_arming():
+    # 5 frames tilting 0.01 rad each: the two half means (2 and 3 frames) differ by
+    # 0.025 rad; the frames have no noise, so the limit is rest_pose_max_drift (0.005 rad).
+    plant, log, _, tracker, _ = make_plant()
+    original = tracker.read
+
+    def read():
+        tracker.q += 0.01
+        return original()
+
+    tracker.read = read
+    with pytest.raises(safety.RestPose, match="moved by 0.0250 rad"):
+        plant.start()
+    assert "arm" not in log
+    assert plant.rest_pose_stats["drift"] == pytest.approx(0.025, rel=1e-6)

@@ -8,8 +8,9 @@ on the other, the NDI Aurora (:class:`softarm.emulator.ndi_device.AuroraDevice`,
 in real time: the chamber pressures the device holds are turned into a
 bending moment through the same calibration model the host uses
 (:func:`softarm.rig.actuation` inverse), the FMU is advanced to the wall
-clock, and its tip angle (plus Gaussian noise, 0.035 rad by default, the
-Aurora's accuracy) is what the tracker reports, as a sensor orientation
+clock, and its tip angle (plus Gaussian noise, 0.005 rad per axis by default,
+the Aurora's specified orientation accuracy; ``--paper-noise`` for the
+paper's 0.035 rad) is what the tracker reports, as a sensor orientation
 relative to a fixed, non-trivial rest pose.
 
 One thread does everything, in a loop paced by the physics step (1 ms by
@@ -375,6 +376,8 @@ class RigEmulator:
 # -- command line -----------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     """Command-line interface of ``scripts/rig_emulator.py``."""
+    from softarm.rig.config import EmulatorConfig
+
     parser = argparse.ArgumentParser(
         prog="rig_emulator.py",
         description="Emulate the rig on two pseudo-terminals: the pressure controller "
@@ -386,9 +389,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--config", metavar="RIG_TOML",
                         help="rig configuration: calibration, limits and rates the emulated rig "
                              "follows (the host must use the same file); ports are ignored")
-    parser.add_argument("--noise-rad", type=float, metavar="RAD",
-                        help="tracker orientation noise, standard deviation per axis "
-                             "(default emulator.noise_rad, 0.035)")
+    noise = parser.add_mutually_exclusive_group()
+    noise.add_argument("--noise-rad", type=float, metavar="RAD",
+                       help="tracker orientation noise, standard deviation per axis (default "
+                            f"emulator.noise_rad, {EmulatorConfig().noise_rad:g}: the Aurora's orientation accuracy)")
+    noise.add_argument("--paper-noise", action="store_const", dest="noise_rad", const=PAPER_NOISE_RAD,
+                       help=f"the pessimistic case: {PAPER_NOISE_RAD:g} rad, the accuracy the paper quotes")
     parser.add_argument("--seed", type=int, help="noise seed (default emulator.seed)")
     parser.add_argument("--fmi-version", type=int, choices=(2, 3),
                         help="which committed plant FMU runs the physics (default emulator.fmi_version)")
@@ -417,6 +423,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="the tracker reports the sensor missing")
     return parser
 
+
+PAPER_NOISE_RAD = 0.035
+"""Orientation accuracy the paper quotes for its tracker set-up [rad]."""
 
 EMULATED_PORTS = {"ports.pressure_port": "emulator", "ports.tracker_port": "emulator"}
 """The emulator ignores the configured ports (it creates its own)."""

@@ -300,30 +300,24 @@ EMULATOR_ACK_TIMEOUT = 0.05
 """Least ``limits.ack_timeout`` used against the emulator [s] (see :func:`emulated_config`)."""
 
 
-def emulated_config(config, ports, noise_rad: float):
-    """``config`` with the emulator's ports and two tolerances that fit an emulated rig.
+def emulated_config(config, ports):
+    """``config`` with the emulator's ports and a tolerance that fits an emulated rig.
 
-    - The rest pose is captured from frames whose orientation noise is
-      ``noise_rad`` per axis; their largest deviation from the mean is about
-      4-5 times that over 40 frames, so ``calibration.rest_pose_max_spread``
-      is raised to ``6 * noise_rad`` when it is below (the emulated arm does
-      hang still).
-    - The emulator is a Python process on a general-purpose kernel: on the
-      development machine (a shared virtual machine, kernel not preemptible)
-      it was seen to stop answering for up to 35 ms even under
-      ``SCHED_FIFO``, where the rig's micro-controller answers within a
-      millisecond. ``limits.ack_timeout`` is raised to
-      :data:`EMULATOR_ACK_TIMEOUT` (still below the 0.1 s watchdog) so that
-      such a pause is not reported as a missing acknowledgement.
+    The emulator is a Python process on a general-purpose kernel: on the
+    development machine (a shared virtual machine, kernel not preemptible)
+    it was seen to stop answering for up to 35 ms even under ``SCHED_FIFO``,
+    where the rig's micro-controller answers within a millisecond.
+    ``limits.ack_timeout`` is raised to :data:`EMULATOR_ACK_TIMEOUT` (still
+    below the 0.1 s watchdog) so that such a pause is not reported as a
+    missing acknowledgement. (The rest-pose check needs no relaxing: it
+    measures the tracker noise from the frames themselves.)
     """
-    cal, lim = config.calibration, config.limits
-    spread = max(cal.rest_pose_max_spread, min(0.5, 6.0 * noise_rad))
+    lim = config.limits
     ack_timeout = max(lim.ack_timeout, min(EMULATOR_ACK_TIMEOUT, 0.5 * lim.watchdog_timeout))
     return dataclasses.replace(
         config,
         ports=dataclasses.replace(config.ports, pressure_port=ports.pressure_port,
                                   tracker_port=ports.tracker_port),
-        calibration=dataclasses.replace(cal, rest_pose_max_spread=spread),
         limits=dataclasses.replace(lim, ack_timeout=ack_timeout))
 
 
@@ -382,7 +376,7 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
                     args += ["--config", str(config_path)]
                 process = EmulatorProcess(args)
                 ports = process.start()
-                config = emulated_config(config, ports, process.noise_rad(config))
+                config = emulated_config(config, ports)
                 extra.update(emulator={"ports": ports.as_dict(), "args": args,
                                        "events": events.name},
                              rig_config=config.to_dict())
@@ -398,7 +392,7 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
             if process is not None:
                 process.stop()
     pacing = plant.pacing_stats().as_dict() if plant.pacer.started else {}
-    extra.update(pacing=pacing, rest_pose=plant.rest_pose,
+    extra.update(pacing=pacing, rest_pose=plant.rest_pose, rest_pose_stats=plant.rest_pose_stats,
                  pressure_ack_waits=plant.link.wait_stats(),
                  exit_code=exit_code_of(result))
     meta = run_metadata(result, plant=None, controller=controller, reference=reference,

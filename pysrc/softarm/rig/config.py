@@ -72,7 +72,11 @@ class CalibrationConfig:
     rest_pose_samples: int = 40
     """Tracker frames averaged to capture the rest pose at start-up."""
     rest_pose_max_spread: float = 0.02
-    """Largest angular spread of those frames accepted as 'at rest' [rad]."""
+    """Largest deviation of a frame from their mean accepted as 'at rest', beyond six
+    times the tracker noise measured from those frames [rad]."""
+    rest_pose_max_drift: float = 0.005
+    """Largest change of the mean orientation between the first and the second half of
+    those frames, beyond six times what the measured noise alone gives [rad]."""
 
 
 @dataclass(frozen=True)
@@ -164,8 +168,11 @@ class ControllerConfig:
 class EmulatorConfig:
     """Rig emulator options (ignored on the real rig)."""
 
-    noise_rad: float = 0.035
-    """Standard deviation of the emulated tracker angle noise [rad]."""
+    noise_rad: float = 0.005
+    """Standard deviation of the emulated tracker orientation noise per axis [rad]: the
+    Aurora's specified orientation accuracy (a fraction of a degree RMS, about 0.005 rad;
+    its frame-to-frame jitter is lower still). The paper's 0.035 rad is the pessimistic
+    case (``rig_emulator.py --paper-noise``)."""
     seed: int = 0
     """Random seed of that noise."""
     fmi_version: int = 2
@@ -335,6 +342,8 @@ def _check_sections(raw: Dict[str, Dict[str, Any]], c: _Checker) -> Dict[str, Di
             rest_pose_samples=c.integer("calibration.rest_pose_samples", cal["rest_pose_samples"], 1, 10_000),
             rest_pose_max_spread=c.number("calibration.rest_pose_max_spread", cal["rest_pose_max_spread"],
                                           0.0, 0.5, lo_open=True, unit="rad"),
+            rest_pose_max_drift=c.number("calibration.rest_pose_max_drift", cal["rest_pose_max_drift"],
+                                         0.0, 0.5, unit="rad"),
         ),
         "limits": dict(
             p_max=_check_p_max(c, lim["p_max"]),

@@ -170,3 +170,55 @@ def mean_orientation(quaternions: Sequence[Sequence[float]]) -> Tuple[np.ndarray
     cosines = np.clip(np.abs(qs @ mean), 0.0, 1.0)
     spread = float(np.max(2.0 * np.arccos(cosines)))
     return mean, spread
+
+
+class RestPoseStats(NamedTuple):
+    """How still the arm held while the rest pose was captured (:func:`rest_pose_stats`)."""
+
+    mean: np.ndarray
+    """Unit mean quaternion (``w >= 0``)."""
+    spread: float
+    """Largest rotation angle between a frame and the mean [rad]."""
+    drift: float
+    """Rotation between the means of the first and the second half of the frames [rad]."""
+    noise: float
+    """Frame-to-frame noise per rotation axis, from second differences [rad]."""
+    drift_noise: float
+    """Standard deviation per axis that noise alone gives ``drift``: ``2 noise / sqrt(n)`` [rad]."""
+
+
+def rest_pose_stats(quaternions: Sequence[Sequence[float]]) -> RestPoseStats:
+    """Mean orientation of the frames and whether the mean was stable while they came.
+
+    Each frame's deviation from the mean is taken as a rotation vector (small
+    angles). The noise is estimated from second differences of successive
+    frames (their mean square is six times the noise variance for independent
+    frames; a steady drift adds nothing and a slow motion of the arm little,
+    unlike to the spread), and the drift
+    is the distance between the mean deviations of the two halves: a still
+    arm gives a drift of a few ``2 noise / sqrt(n)``, a moving or settling
+    arm more. So the check works at whatever noise the tracker has, where a
+    limit on the raw spread must either be loose enough for the noise (and
+    then misses a moving arm) or fail a still arm.
+    """
+    mean, spread = mean_orientation(quaternions)
+    qs = np.array([normalized(q) for q in quaternions])
+    qs *= np.where(qs @ mean < 0.0, -1.0, 1.0)[:, None]
+    # Rotation vector of conj(mean) * q: 2 * vector part for small angles.
+    w, v = mean[0], mean[1:]
+    rel_w = qs @ mean
+    rel_v = w * qs[:, 1:] - qs[:, :1] * v - np.cross(v, qs[:, 1:])
+    angles = 2.0 * np.arctan2(np.linalg.norm(rel_v, axis=1), rel_w)
+    norms = np.linalg.norm(rel_v, axis=1)
+    vectors = np.where(norms[:, None] > 0, rel_v * (angles / np.where(norms > 0, norms, 1.0))[:, None], 0.0)
+    n = len(vectors)
+    if n < 4:
+        return RestPoseStats(mean, spread, 0.0, math.nan, math.nan)
+    half = n // 2
+    drift = float(np.linalg.norm(vectors[half:].mean(axis=0) - vectors[:half].mean(axis=0)))
+    # Second differences: 6 sigma^2 per axis for independent frames, and blind to a steady
+    # drift (first differences would take a drift for noise and widen the limit with it).
+    curvature = np.diff(vectors, n=2, axis=0)
+    noise = float(math.sqrt(np.sum(curvature ** 2) / (6.0 * 3 * (n - 2))))
+    drift_noise = noise * math.sqrt(1.0 / half + 1.0 / (n - half))
+    return RestPoseStats(mean, spread, drift, noise, drift_noise)

@@ -44,6 +44,9 @@ from softarm.rig.safety import NothingToVent, RigFault, SignalGuard, VentUnconfi
 __all__ = ["RigPlant", "classify_link_error", "classify_tracker_error"]
 
 NAN = math.nan
+REST_POSE_SIGMAS = 6.0
+"""Standard deviations of tracker noise allowed on top of the rest-pose limits: a still arm
+exceeds them once in about 10^7 captures (chi distribution with 3 degrees of freedom)."""
 
 
 _LINK_FAULTS = {
@@ -129,6 +132,8 @@ class RigPlant:
         self._stale_limit = (lim.max_stale_frames + 1) * self._frame_period
         self._angle_limits = (lim.angle_min, lim.angle_max)
         self.rest_pose = None
+        self.rest_pose_stats: dict = {}
+        """Spread, drift and noise of the rest-pose capture [rad] (for the metadata)."""
         self.fault: Optional[RigFault] = None
         self._started = False
         self._stopped = False
@@ -247,7 +252,7 @@ class RigPlant:
         return bending_angle(frame.quaternion, self.rest_pose, self.phi)
 
     def _capture_rest_pose(self):
-        from softarm.rig.orientation import mean_orientation
+        from softarm.rig.orientation import rest_pose_stats
 
         cal = self.config.calibration
         needed = cal.rest_pose_samples
@@ -266,12 +271,25 @@ class RigPlant:
                 continue
             seen.add(frame.frame_number)
             frames.append(frame.quaternion)
-        rest, spread = mean_orientation(frames)
-        if spread > cal.rest_pose_max_spread:
+        stats = rest_pose_stats(frames)
+        self.rest_pose_stats = {"spread": stats.spread, "drift": stats.drift, "noise": stats.noise,
+                                "drift_noise": stats.drift_noise, "samples": needed}
+        noise = 0.0 if math.isnan(stats.noise) else stats.noise
+        drift_noise = 0.0 if math.isnan(stats.drift_noise) else stats.drift_noise
+        spread_limit = cal.rest_pose_max_spread + REST_POSE_SIGMAS * noise
+        drift_limit = cal.rest_pose_max_drift + REST_POSE_SIGMAS * drift_noise
+        if stats.drift > drift_limit:
             self._fault(safety.RestPose(
-                f"the {needed} frames spread over {spread:.4f} rad, more than "
-                f"calibration.rest_pose_max_spread = {cal.rest_pose_max_spread:g} rad", self._t))
-        return tuple(float(v) for v in rest)
+                f"the mean orientation moved by {stats.drift:.4f} rad between the first and the second "
+                f"half of the {needed} frames, more than calibration.rest_pose_max_drift = "
+                f"{cal.rest_pose_max_drift:g} rad + {REST_POSE_SIGMAS:g} x {drift_noise:.4f} rad "
+                f"(the tracker noise, {noise:.4f} rad per frame, gives that much): the arm was moving", self._t))
+        if stats.spread > spread_limit:
+            self._fault(safety.RestPose(
+                f"a frame deviated by {stats.spread:.4f} rad from the mean of the {needed} frames, more than "
+                f"calibration.rest_pose_max_spread = {cal.rest_pose_max_spread:g} rad + "
+                f"{REST_POSE_SIGMAS:g} x the tracker noise ({noise:.4f} rad)", self._t))
+        return tuple(float(v) for v in stats.mean)
 
     def _check_frame(self, frame, now: float, t: float) -> float:
         """The measured angle of a frame, after every tracker check; NaN if unusable."""

@@ -201,6 +201,40 @@ def test_stale_frames_fault_after_the_configured_number_of_tracker_periods():
     assert ticks == 10
 
 
+def test_stale_frames_while_the_host_loop_kept_its_period_blame_the_frames():
+    plant, log, _, tracker, _ = make_plant(max_stale_frames=3)
+    plant.start()
+    tracker.frozen = True
+    with pytest.raises(safety.StaleFrame) as raised:
+        while True:
+            plant.apply(0.0)
+            plant.advance()
+    assert "the frames were late: the host loop kept its period (longest 10.0 ms, nominal 10.0 ms)" \
+        in str(raised.value)
+
+
+def test_stale_frames_after_the_host_loop_was_frozen_blame_the_host():
+    # The process was not scheduled for 500 ms (seen on a loaded laptop without --realtime):
+    # no new frame was read meanwhile, but the tracker was not at fault.
+    plant, log, _, tracker, clock = make_plant(max_stale_frames=3)
+    plant.start()
+    pacer = plant.pacer
+    real_wait = pacer.wait
+
+    def frozen_wait():
+        pacer.t0 += 0.5  # the loop wakes 500 ms after its deadline would have been
+        tracker.frozen = True
+        return real_wait()
+
+    pacer.wait = frozen_wait
+    with pytest.raises(safety.StaleFrame) as raised:
+        plant.apply(0.0)
+        plant.advance()
+    message = str(raised.value)
+    assert "the host loop was late: one of its periods took 510.0 ms (nominal 10.0 ms)" in message
+    assert "--realtime" in message
+
+
 @pytest.mark.parametrize("status, fault_type", [("missing", safety.MissingFrame),
                                                 ("out_of_volume", safety.OutOfVolume)])
 def test_frames_reported_missing_or_out_of_volume(status, fault_type):

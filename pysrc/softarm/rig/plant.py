@@ -132,6 +132,8 @@ class RigPlant:
         self._stale_limit = (lim.max_stale_frames + 1) * self._frame_period
         self._angle_limits = (lim.angle_min, lim.angle_max)
         self.rest_pose = None
+        self._last_woke = 0.0
+        self._worst_gap = 0.0
         self.rest_pose_stats: dict = {}
         """Spread, drift and noise of the rest-pose capture [rad] (for the metadata)."""
         self.fault: Optional[RigFault] = None
@@ -173,6 +175,8 @@ class RigPlant:
             raise_loop_priority()
             self.actuation.reset()
             self._mono_start = self.pacer.start()
+            self._last_woke = self._mono_start
+            self._worst_gap = 0.0
             frame = self._latest_frame()
             if not _is_ok(frame):
                 self._fault(safety.MissingFrame(f"the first frame reports {_status(frame)}", self._t))
@@ -203,6 +207,10 @@ class RigPlant:
         try:
             self.guard.raise_if_signalled(self._t, self._vent_actions())
             tick = self.pacer.wait()
+            # The host loop's own interval since the previous tick: a frozen process shows
+            # here, and tells a late host from late frames in the stale-frame message.
+            self._worst_gap = max(self._worst_gap, tick.woke - self._last_woke)
+            self._last_woke = tick.woke
             t = self._t_start + tick.index * self.step_size
             self._t = t
             self.guard.raise_if_signalled(t, self._vent_actions())
@@ -300,10 +308,12 @@ class RigPlant:
             if age > self._stale_limit:
                 self._fault(safety.StaleFrame(
                     f"no new frame for {age * 1e3:.1f} ms (last frame {frame.frame_number}), limit "
-                    f"{self._stale_limit * 1e3:.1f} ms = (limits.max_stale_frames + 1) tracker periods", t))
+                    f"{self._stale_limit * 1e3:.1f} ms = (limits.max_stale_frames + 1) tracker periods; "
+                    + self._who_was_late(), t))
             return NAN
         self._last_frame_number = frame.frame_number
         self._frame_seen_at = now
+        self._worst_gap = 0.0
         if not _is_ok(frame):
             self._bad_frames += 1
             if self._bad_frames > self.config.limits.max_stale_frames:
@@ -316,6 +326,16 @@ class RigPlant:
         q = self._checked_angle(frame, t)
         self.estimator.update(self._frame_time(frame), q)
         return q
+
+    def _who_was_late(self) -> str:
+        """Which side was late while no new frame came: this host's loop, or the frames."""
+        gap, period = self._worst_gap, self.step_size
+        if gap > max(4.0 * period, 0.5 * self._stale_limit):
+            return (f"the host loop was late: one of its periods took {gap * 1e3:.1f} ms (nominal "
+                    f"{period * 1e3:.1f} ms), so this process was not running and the frames may well have "
+                    "been on time: run with --realtime, or on a less loaded machine")
+        return (f"the frames were late: the host loop kept its period (longest {gap * 1e3:.1f} ms, "
+                f"nominal {period * 1e3:.1f} ms)")
 
     def _checked_angle(self, frame, t: float) -> float:
         """The frame's bending angle, after the finiteness and angle-limit checks."""

@@ -137,12 +137,54 @@ def test_a_killed_host_loses_at_most_a_fraction_of_a_second_and_leaves_no_emulat
     assert "vent" in kinds  # device watchdog or the emulator's exit vent
 
 
-def test_a_port_that_does_not_exist_is_a_rig_fault_with_a_message(tmp_path, capsys):
-    code = hil.main(BASE + ["--pressure-port", str(tmp_path / "no-such-port"), "--tracker-port",
-                            str(tmp_path / "no-such-tracker"), "--out", str(tmp_path), "--no-plots"])
-    assert code == 3
+@pytest.mark.parametrize("kind", ["missing", "regular_file", "directory", "unknown_scheme", "same_port",
+                                  "loopback"])
+def test_a_port_that_cannot_be_the_device_is_a_usage_error_and_nothing_is_opened(no_ports, capsys, tmp_path,
+                                                                                kind):
+    # A port that does not exist, a regular file, a folder, foo://, loop:// or the same port for
+    # both devices is a mistake in the command line (exit 2, nothing opened), not a rig fault
+    # ("serial port vanished", exit 3: a port that worked and went away).
+    regular = tmp_path / "notes.txt"
+    regular.write_text("not a tty")
+    tracker = "/dev/null"  # a character device the user can open
+    pressure, expected = {
+        "missing": (str(tmp_path / "no-such-port"), "no such port"),
+        "regular_file": (str(regular), "is a regular file or other non-device, not a serial port"),
+        "directory": (str(tmp_path), "is a directory, not a serial port"),
+        "unknown_scheme": ("foo://board", "pyserial has no foo:// handler"),
+        "same_port": ("/dev/null", "is also the pressure port"),
+        "loopback": ("loop://", "is a loopback"),
+    }[kind]
+    code = hil.main(BASE + ["--pressure-port", pressure, "--tracker-port", tracker, "--out", str(tmp_path),
+                            "--no-plots"])
+    assert code == 2
     err = capsys.readouterr().err
-    assert "port_vanished" in err and "no-such-port" in err and "Check " in err
-    assert "no chamber was pressurised" in err
-    meta = json.loads((tmp_path / "metadata.json").read_text())
-    assert meta["fault"]["kind"] == "port_vanished" and meta["steps"] == 0
+    assert expected in err and "ports." in err
+    assert "Traceback" not in err and not (tmp_path / "metadata.json").exists()
+
+
+def test_config_pointing_at_a_directory_is_a_clean_usage_error(no_ports, capsys, tmp_path):
+    code = hil.main(BASE + ["--config", str(tmp_path)])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hil_experiment: error: cannot read --config") and "directory" in err.lower()
+
+
+@pytest.mark.parametrize("arg, expected", [("--emulator-arg=--noise-rad=5", "noise_rad must be in [0, 1)"),
+                                           ("--emulator-arg=--stall-after=-1", "stall_after must be a time")])
+def test_a_bad_emulator_argument_exits_2_at_once(no_ports, capsys, arg, expected):
+    # It used to start the emulator, which refused the value, and exit 3 with "did not
+    # announce its ports within 20 s".
+    started = time.monotonic()
+    assert hil.main(["--controller", "observer", "--reference", "sine", "--emulator", arg]) == 2
+    assert time.monotonic() - started < 2.0
+    assert expected in capsys.readouterr().err
+
+
+def test_an_emulator_refusing_to_start_is_a_usage_error_when_it_exits_2():
+    from softarm.emulator.process import EmulatorError, EmulatorProcess
+
+    process = EmulatorProcess(["--config", "/no/such/rig.toml"])
+    with pytest.raises(EmulatorError) as raised:
+        process.start()
+    assert raised.value.usage and "exited with code 2 before announcing its ports" in str(raised.value)

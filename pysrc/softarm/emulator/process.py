@@ -31,7 +31,29 @@ def _same_package_env() -> dict:
 
 
 class EmulatorError(RuntimeError):
-    """The emulator process did not start or announce its ports."""
+    """The emulator process did not start or announce its ports.
+
+    ``usage`` is True when it refused its arguments or configuration (its exit
+    code 2): a usage error of the caller, not a rig fault.
+    """
+
+    def __init__(self, message: str, usage: bool = False):
+        super().__init__(message)
+        self.usage = usage
+
+
+def emulator_arg_problems(args: Sequence[str], config) -> List[str]:
+    """What the emulator would refuse in ``args`` with the rig configuration ``config``.
+
+    Lets the caller exit 2 at once instead of starting a child that refuses
+    to start. An argument argparse does not know still exits 2 (argparse's
+    own message).
+    """
+    from softarm.emulator.rig import EmulatorOptions, options_from_args
+
+    parsed = build_parser().parse_args(list(args))
+    options = options_from_args(parsed, config)
+    return [f"--emulator-arg: {problem}" for problem in EmulatorOptions.problems(options)]
 
 
 class EmulatorProcess:
@@ -69,7 +91,11 @@ class EmulatorProcess:
         try:
             self.ports = EmulatorPorts(**json.loads(line))
         except (ValueError, TypeError):
+            exited = self.process.poll()
             error = self._stop_and_collect()
+            if exited is not None:
+                raise EmulatorError(f"the rig emulator exited with code {exited} before announcing its "
+                                    f"ports: {error}", usage=exited == 2) from None
             raise EmulatorError(f"the rig emulator did not announce its ports within "
                                 f"{self.startup_timeout:g} s (got {line!r}); its stderr: {error}") from None
         return self.ports

@@ -77,7 +77,7 @@ class EmulatorOptions:
         When to inject which fault.
     """
 
-    noise_rad: float = 0.035
+    noise_rad: float = 0.005
     seed: int = 0
     physics_step: float = 1e-3
     fmi_version: int = 2

@@ -125,11 +125,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         config = load_config(args.config, config_overrides(args))
         controller, reference = build_controller(args.controller, config), build_reference(args.reference)
+        problems = setup_problems(args, config)
     except ConfigError as exc:
         print(f"hil_experiment: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except ValueError as exc:
         print(f"hil_experiment: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:  # --config names a directory, an unreadable file...
+        print(f"hil_experiment: error: cannot read --config {args.config!r}: "
+              f"{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
+    if problems:
+        for problem in problems:
+            print(f"hil_experiment: error: {problem}", file=sys.stderr)
         return EXIT_USAGE
 
     if args.realtime:
@@ -148,7 +157,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                                  reference_name=args.reference, config_path=args.config)
     except EmulatorError as exc:
         print(f"hil_experiment: error: {exc}; no chamber was pressurised", file=sys.stderr)
-        return EXIT_RIG_FAULT
+        return EXIT_USAGE if exc.usage else EXIT_RIG_FAULT
     except ValueError as exc:  # adapter settings refused before any port was opened
         print(f"hil_experiment: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -161,6 +170,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if outcome.exit_code != EXIT_OK:
         print(f"hil_experiment: {outcome.fault_message}", file=sys.stderr, flush=True)
     return outcome.exit_code
+
+
+def setup_problems(args: argparse.Namespace, config) -> List[str]:
+    """Problems with the ports or the emulator arguments, found without opening anything."""
+    if args.emulator:
+        from softarm.emulator.process import emulator_arg_problems
+
+        return emulator_arg_problems(args.emulator_arg, config)
+    from softarm.rig.ports import port_problems
+
+    return [str(p) for p in port_problems(config.ports.pressure_port, config.ports.tracker_port)]
 
 
 def _finite_or_none(value):

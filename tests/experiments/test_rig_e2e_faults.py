@@ -124,9 +124,37 @@ def test_signal_vents_first_then_stops_with_exit_130(tmp_path, sig):
     data, meta, events = read_run(tmp_path)
     fault = meta["fault"]
     assert fault["kind"] == "interrupted"
+    assert meta["stop_reason"] == "interrupted"  # was recorded as plant_error
     check_log_complete(data, meta)
     # The flag is checked every tick: detected within a period of the signal ...
     assert fault["detected_monotonic"] - sent <= PERIOD + 0.005
     # ... and vented within a period of the detection.
     vent = first_vent_after(events, fault["detected_monotonic"])
     assert vent.detail == "command" and vent.monotonic - fault["detected_monotonic"] <= PERIOD
+
+
+@pytest.mark.slow
+def test_the_fault_line_comes_before_the_results_are_saved(tmp_path):
+    # The operator reads the fault and whether the chambers were vented first; saving
+    # and plotting take seconds.
+    from softarm.experiments import hil
+    from softarm.rig.config import load_config
+
+    config = load_config(write_config(tmp_path), hil.config_overrides(
+        hil.build_parser().parse_args(["--emulator", "--controller", "observer", "--reference", "sine"])))
+    announced = []
+
+    def announce(message):
+        announced.append((message, (tmp_path / "metadata.json").exists(), (tmp_path / "plots").exists()))
+
+    outcome = hil.run_experiment(config, hil.build_controller("observer", config), hil.build_reference("sine"),
+                                 duration=3.0, out_dir=tmp_path, emulator=True,
+                                 emulator_args=[f"--stall-after={FAULT_AT}"], plots=True,
+                                 reference_name="sine", config_path=str(write_config(tmp_path)),
+                                 announce=announce)
+    assert outcome.exit_code == 3
+    assert len(announced) == 1
+    message, saved, plotted = announced[0]
+    assert message.startswith(outcome.result.fault.kind) and "vent" in message
+    assert not saved and not plotted
+    assert (tmp_path / "metadata.json").exists() and (tmp_path / "plots").exists()

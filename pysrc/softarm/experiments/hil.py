@@ -36,7 +36,7 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import List, Optional, Sequence
+from typing import Callable, List, Optional, Sequence
 
 from softarm.rig.safety import EXIT_INTERRUPTED, EXIT_OK, EXIT_RIG_FAULT, EXIT_USAGE
 
@@ -150,11 +150,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                   file=sys.stderr)
     from softarm.emulator.process import EmulatorError
 
+    def announce(message: str) -> None:
+        # The fault and whether the chambers were vented, before the results are saved
+        # and plotted (which takes seconds): the operator reads it first.
+        print(f"hil_experiment: {message}", file=sys.stderr, flush=True)
+
     try:
         outcome = run_experiment(config, controller, reference, duration=args.duration,
                                  out_dir=Path(args.out), emulator=args.emulator,
                                  emulator_args=args.emulator_arg, plots=not args.no_plots,
-                                 reference_name=args.reference, config_path=args.config)
+                                 reference_name=args.reference, config_path=args.config,
+                                 announce=announce)
     except EmulatorError as exc:
         print(f"hil_experiment: error: {exc}; no chamber was pressurised", file=sys.stderr)
         return EXIT_USAGE if exc.usage else EXIT_RIG_FAULT
@@ -167,8 +173,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(json.dumps(_finite_or_none(summary), allow_nan=False), flush=True)
     else:
         print(outcome.text_report(), flush=True)
-    if outcome.exit_code != EXIT_OK:
-        print(f"hil_experiment: {outcome.fault_message}", file=sys.stderr, flush=True)
     return outcome.exit_code
 
 
@@ -343,7 +347,8 @@ def emulated_config(config, ports):
 
 def run_experiment(config, controller, reference, *, duration: float, out_dir: Path,
                    emulator: bool = False, emulator_args: Sequence[str] = (), plots: bool = True,
-                   reference_name: str = "", config_path: Optional[str] = None) -> HilOutcome:
+                   reference_name: str = "", config_path: Optional[str] = None,
+                   announce: Optional[Callable[[str], None]] = None) -> HilOutcome:
     """Run one HIL experiment and write its result folder.
 
     Parameters
@@ -366,6 +371,10 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
         Extra command-line arguments for the emulator (noise, faults).
     plots : bool
         Write the plots.
+    announce : callable, optional
+        Called with the fault message (fault, venting, what to check) as soon
+        as a run that did not complete has stopped and vented, before
+        anything is saved.
 
     Returns
     -------
@@ -376,6 +385,7 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
     from softarm.rig.plant import RigPlant
     from softarm.rig.realtime import current_policy, frozen_heap
     from softarm.rig.safety import SignalGuard
+    from softarm.simulation import loop
     from softarm.simulation.loop import run_loop
     from softarm.simulation.recorder import BASE_COLUMNS
     from softarm.simulation.results import run_metadata, write_results
@@ -404,6 +414,11 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
             recorder = LiveRecorder(BASE_COLUMNS + plant.extra_columns, stream_path=live)
             with frozen_heap():
                 result = run_loop(plant, controller, reference, duration, recorder=recorder)
+            if getattr(result.fault, "kind", None) == "interrupted":
+                # A signal is an interruption, not a plant failure, in the metadata too.
+                result.stop_reason = loop.INTERRUPTED
+            if announce is not None and exit_code_of(result) != EXIT_OK:
+                announce(HilOutcome(result, {}, {}, {}, exit_code_of(result)).fault_message)
             if process is not None and not result.completed:
                 # The emulated rig outlives the host, as the real one does: give its
                 # watchdog the time to act (and log it) when the host could not vent.

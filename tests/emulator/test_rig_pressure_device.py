@@ -176,10 +176,82 @@ def test_wrong_version_cannot_arm_and_hello_vents_an_armed_device():
     assert device.vented and device.state == DeviceState.DISARMED
 
 
+def _raw_frame(type_byte, seq, body=b""):
+    """An intact frame (COBS, CRC) of any type byte, known or not."""
+    payload = bytes((type_byte, seq)) + body
+    return wire.cobs_encode(payload + wire.crc16(payload).to_bytes(2, "big")) + b"\x00"
+
+
 def test_device_to_host_types_are_refused():
     device = PressureDevice()
     host = Host(device)
-    assert host.send(MessageType.ACK, 1, 0, 0, 0)[0].fields == (ErrorCode.UNKNOWN_TYPE,)
+    assert host.send(MessageType.ACK, 1, 0, 0, 0) == [Frame(MessageType.NAK, 1, (ErrorCode.UNKNOWN_TYPE,))]
+
+
+def test_an_unknown_type_is_refused_by_name_and_changes_nothing_else():
+    # Spec (Device behaviour 9): an intact frame of an unknown type gets NAK UNKNOWN_TYPE
+    # with its own seq; it neither feeds the watchdog nor counts as a corrupt frame. (The
+    # reference device used to answer BAD_FRAME with seq 0 and count it towards the trip.)
+    device = PressureDevice(watchdog_timeout=0.1, corrupt_limit=3)
+    host = Host(device)
+    host.arm(t=0.0)
+    host.send(MessageType.SET_PRESSURES, 500, 0, 0, t=0.0)
+    for k, t in enumerate((0.03, 0.06, 0.09)):
+        assert host.send(None, raw=_raw_frame(0x42, 17 + k), t=t) == [
+            Frame(MessageType.NAK, 17 + k, (ErrorCode.UNKNOWN_TYPE,))]
+    assert device.state == DeviceState.ARMED and device.corrupt_frames == 0
+    # No watchdog feed: 0.1 s after the last setpoint (t = 0) the device vents.
+    assert host.tick(0.101)[0].fields[:2] == (DeviceState.TRIPPED, VentReason.WATCHDOG)
+    # Reply types sent to the device do not feed it either.
+    host.arm(t=1.0)
+    host.send(MessageType.ACK, 1, 0, 0, 0, t=1.05)
+    assert host.tick(1.101)[0].fields[1] == VentReason.WATCHDOG
+
+
+def test_a_request_with_seq_0_is_malformed():
+    # Spec: hosts number requests 1..255; seq 0 marks device frames that answer no
+    # request, so a request carrying it is not acted on: NAK BAD_FRAME (seq 0), counted
+    # towards the corrupt-frame trip, like any malformed frame.
+    device = PressureDevice(corrupt_limit=3)
+    host = Host(device)
+    host.arm()
+    host.send(MessageType.SET_PRESSURES, 700, 0, 0)
+    zero = wire.encode(MessageType.SET_PRESSURES, 0, 900, 900, 900)
+    assert host.send(None, raw=zero) == [Frame(MessageType.NAK, 0, (ErrorCode.BAD_FRAME,))]
+    assert device.pressures == (0.7, 0.0, 0.0) and device.corrupt_frames == 1
+    host.send(None, raw=zero)
+    replies = host.send(None, raw=zero)
+    assert replies[-1] == Frame(MessageType.STATUS, 0, (DeviceState.TRIPPED, VentReason.CORRUPT_FRAMES, 0, 0, 0))
+
+
+def test_arm_while_armed_keeps_the_setpoints_and_arm_after_a_trip_needs_no_new_hello():
+    # Spec (Device behaviour 3): ARM while ARMED changes nothing (ACK with the setpoints
+    # held); after the device tripped, ARM re-arms at 0 bar within the same session.
+    device = PressureDevice(watchdog_timeout=0.1)
+    host = Host(device)
+    host.arm(t=0.0)
+    host.send(MessageType.SET_PRESSURES, 400, 300, 200, t=0.01)
+    assert host.send(MessageType.ARM, t=0.02) == [Frame(MessageType.ACK, host.seq, (DeviceState.ARMED, 400, 300, 200))]
+    assert host.tick(0.2)[0].fields[:2] == (DeviceState.TRIPPED, VentReason.WATCHDOG)
+    assert host.send(MessageType.SET_PRESSURES, 1, 1, 1, t=0.21)[0].fields == (ErrorCode.NOT_ARMED,)
+    assert host.send(MessageType.HEARTBEAT, t=0.22)[0].fields == (ErrorCode.NOT_ARMED,)
+    assert host.send(MessageType.ARM, t=0.23) == [Frame(MessageType.ACK, host.seq, (DeviceState.ARMED, 0, 0, 0))]
+
+
+def test_watchdog_accuracy_bounds():
+    # Spec (Device behaviour 7): not before the announced timeout after the last valid
+    # frame, and within 5 ms after it (the reference checks on every call; the emulator
+    # calls it every millisecond).
+    device = PressureDevice(watchdog_timeout=0.1)
+    host = Host(device)
+    host.arm(t=1.0)
+    t = 1.0
+    while True:
+        t += 0.0005
+        out = host.tick(t)
+        if out:
+            break
+    assert 0.1 < t - 1.0 <= 0.1 + 0.005
 
 
 def test_fault_hooks_corrupt_replies_and_stall():

@@ -447,10 +447,11 @@ def test_every_documented_url_kind_in_every_ack_mode(serve, transport, ack_mode)
     # pyserial's socket:// in_waiting reports 0 or 1 whatever is buffered; a host that read
     # in_waiting bytes per period took one byte of each 13-byte ACK and failed at the
     # third setpoint in pipelined mode. 300 setpoints at a 5 ms period, every ACK checked.
-    device = PressureDevice(p_max=2.5, watchdog_timeout=0.1)
+    # A 1 s watchdog: the subject is the reads, not a test thread descheduled for 0.1 s.
+    device = PressureDevice(p_max=2.5, watchdog_timeout=1.0)
     server = serve(device) if transport == "pty" else SocketDeviceServer(device)
     try:
-        link = PressureLink(server.name, ack_mode=ack_mode, ack_timeout=ACK_TIMEOUT)
+        link = PressureLink(server.name, ack_mode=ack_mode, ack_timeout=ACK_TIMEOUT, watchdog_limit=1.0)
         assert link.connect().channels == 3
         link.start()
         for k in range(300):

@@ -77,6 +77,7 @@ def test_cobs_reference_examples(raw, encoded):
     (MessageType.ACK, 3, (1, 1500, 0, 750), "80 03 01 dc 05 00 00 ee 02 48 2b",
      "06 80 03 01 dc 05 01 05 ee 02 48 2b 00"),
     (MessageType.NAK, 0, (1,), "82 00 01 89 87", "02 82 04 01 89 87 00"),
+    (MessageType.NAK, 9, (2,), "82 09 02 03 7c", "06 82 09 02 03 7c 00"),
     (MessageType.STATUS, 0, (2, 2, 0, 0, 0), "83 00 02 02 00 00 00 00 00 00 5b 87",
      "02 83 03 02 02 01 01 01 01 01 03 5b 87 00"),
 ])
@@ -195,7 +196,7 @@ def test_the_documented_vector_table_decodes():
     """Every row of the test-vector table in docs/pressure-protocol.md is a valid frame."""
     text = (REPO_ROOT / "docs" / "pressure-protocol.md").read_text()
     rows = re.findall(r"^\| [^|]+ \| `([0-9a-f ]+)` \| `([0-9a-f ]+)` \|$", text, flags=re.M)
-    assert len(rows) == 7
+    assert len(rows) == 8
     for payload_hex, wire_hex in rows:
         data = bytes.fromhex(wire_hex)
         assert data[-1] == 0 and 0 not in data[:-1]

@@ -114,7 +114,17 @@ class PressureDevice:
         good = iter(frames)
         for outcome in outcomes:
             if outcome is None:
-                out += self._handle(next(good), now)
+                frame = next(good)
+                if frame.seq == wire.SEQ_UNSOLICITED:
+                    out += self._corrupt(now)  # requests are numbered 1..255: seq 0 is malformed
+                elif frame.type >= 0x80:
+                    out += self._nak(frame, ErrorCode.UNKNOWN_TYPE)  # a reply type sent to the device
+                else:
+                    out += self._handle(frame, now)
+            elif isinstance(outcome, wire.UnknownTypeError):
+                # Intact but of a type this device does not know: refused by name, and
+                # nothing else changes (neither the watchdog nor the corrupt-frame count).
+                out += self._reply(MessageType.NAK, outcome.seq, ErrorCode.UNKNOWN_TYPE)
             else:
                 out += self._corrupt(now)
         if caller_late:
@@ -197,8 +207,7 @@ class PressureDevice:
                     return self._nak(frame, ErrorCode.OUT_OF_RANGE)
                 self.setpoints_mbar = tuple(frame.fields)
             return self._ack(frame)
-        # Device-to-host types sent to the device.
-        return self._nak(frame, ErrorCode.UNKNOWN_TYPE)
+        raise AssertionError(f"unhandled request type {kind!r}")  # pragma: no cover - receive() filters
 
     def _reply(self, message_type: MessageType, seq: int, *fields: int) -> bytes:
         data = wire.encode(message_type, seq, *fields)

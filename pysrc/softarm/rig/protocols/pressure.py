@@ -117,6 +117,19 @@ class FrameError(ValueError):
     """A byte sequence between two delimiters is not a valid frame."""
 
 
+class UnknownTypeError(FrameError):
+    """A frame intact on the wire (COBS and CRC good) whose type byte is not a known type.
+
+    Not line noise: a device answers it with NAK UNKNOWN_TYPE echoing ``seq``
+    (docs/pressure-protocol.md, "Device behaviour").
+    """
+
+    def __init__(self, type_byte: int, seq: int):
+        super().__init__(f"unknown message type 0x{type_byte:02x}")
+        self.type_byte = type_byte
+        self.seq = seq
+
+
 @dataclass(frozen=True)
 class Frame:
     """One decoded frame: its type, sequence number and body fields."""
@@ -196,7 +209,7 @@ def decode_payload(encoded: bytes) -> Frame:
     try:
         message_type = MessageType(payload[0])
     except ValueError:
-        raise FrameError(f"unknown message type 0x{payload[0]:02x}") from None
+        raise UnknownTypeError(payload[0], payload[1]) from None
     body = payload[2:-2]
     if len(body) != BODY_SIZES[message_type]:
         raise FrameError(

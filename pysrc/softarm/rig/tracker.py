@@ -359,6 +359,9 @@ class AuroraTracker:
         self._state = "connected"
         if self._failure is None:
             try:
+                # A reply the reader left on the line (sent twice, or after its last
+                # poll) must not be read as the answer to TSTOP.
+                self._backend.discard_input()
                 self._backend.stop()
             except BackendError as exc:
                 raise self._error(exc, "stopping tracking (TSTOP)") from exc

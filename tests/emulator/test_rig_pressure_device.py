@@ -1,4 +1,13 @@
-"""Device-side state machine of the pressure link (docs/pressure-protocol.md, "Device behaviour")."""
+"""Conformance of a pressure device to docs/pressure-protocol.md ("Device behaviour").
+
+Every test runs against both implementations of the device side: the Python
+reference (``softarm.emulator.pressure_device.PressureDevice``) and the
+reference firmware's C core (``firmware/core``, through
+``softarm.emulator.native_firmware.NativePressureDevice``). Times are whole
+milliseconds where the firmware's millisecond clock matters.
+"""
+
+import shutil
 
 import pytest
 from hypothesis import given, settings
@@ -7,6 +16,18 @@ from hypothesis import strategies as st
 from softarm.rig.protocols import pressure as wire
 from softarm.emulator.pressure_device import PressureDevice
 from softarm.rig.protocols.pressure import DeviceState, ErrorCode, Frame, MessageType, VentReason
+
+
+IMPLEMENTATIONS = ["python", pytest.param("native", marks=pytest.mark.skipif(
+    shutil.which("gcc") is None, reason="no C compiler for the firmware"))]
+
+
+def make(implementation, **kwargs):
+    """A device of the given implementation with the PressureDevice keyword arguments."""
+    if implementation == "native":
+        from softarm.emulator.native_firmware import NativePressureDevice
+        return NativePressureDevice(**kwargs)
+    return PressureDevice(**kwargs)
 
 
 class Host:
@@ -30,8 +51,9 @@ class Host:
         return self.send(MessageType.ARM, t=t)
 
 
-def test_power_up_is_vented_and_refuses_setpoints():
-    device = PressureDevice()
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_power_up_is_vented_and_refuses_setpoints(implementation):
+    device = make(implementation)
     host = Host(device)
     assert device.vented and device.state == DeviceState.DISARMED
     assert device.vent_reason == VentReason.POWER_UP
@@ -42,8 +64,9 @@ def test_power_up_is_vented_and_refuses_setpoints():
     assert device.vented
 
 
-def test_handshake_arm_and_setpoints():
-    device = PressureDevice(p_max=2.5, watchdog_timeout=0.1)
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_handshake_arm_and_setpoints(implementation):
+    device = make(implementation, p_max=2.5, watchdog_timeout=0.1)
     host = Host(device)
     # HELLO_REPLY: version, 3 channels, p_max in mbar, watchdog in ms.
     assert host.send(MessageType.HELLO, 1) == [Frame(MessageType.HELLO_REPLY, 1, (1, 3, 2500, 100))]
@@ -55,16 +78,18 @@ def test_handshake_arm_and_setpoints():
         Frame(MessageType.STATUS, 4, (DeviceState.ARMED, VentReason.NONE, 1500, 0, 750))]
 
 
-def test_bytes_may_arrive_one_at_a_time():
-    device = PressureDevice()
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_bytes_may_arrive_one_at_a_time(implementation):
+    device = make(implementation)
     Host(device).arm()
     data = wire.encode(MessageType.SET_PRESSURES, 9, 10, 20, 30)
     replies = b"".join(device.receive(data[i:i + 1], 0.001 * i) for i in range(len(data)))
     assert wire.FrameDecoder().feed(replies) == [Frame(MessageType.ACK, 9, (1, 10, 20, 30))]
 
 
-def test_vent_command():
-    device = PressureDevice()
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_vent_command(implementation):
+    device = make(implementation)
     host = Host(device)
     host.arm()
     host.send(MessageType.SET_PRESSURES, 500, 600, 700, t=0.01)
@@ -75,8 +100,9 @@ def test_vent_command():
     assert host.send(MessageType.SET_PRESSURES, 1, 1, 1)[0].fields == (ErrorCode.NOT_ARMED,)
 
 
-def test_watchdog_vents_when_commands_stop_and_heartbeats_feed_it():
-    device = PressureDevice(watchdog_timeout=0.1)
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_watchdog_vents_when_commands_stop_and_heartbeats_feed_it(implementation):
+    device = make(implementation, watchdog_timeout=0.1)
     host = Host(device)
     host.arm(t=0.0)
     host.send(MessageType.SET_PRESSURES, 1000, 0, 0, t=0.05)
@@ -85,7 +111,9 @@ def test_watchdog_vents_when_commands_stop_and_heartbeats_feed_it():
         assert host.send(MessageType.HEARTBEAT, t=t)[0].type == MessageType.ACK
     assert device.pressures == (1.0, 0.0, 0.0)
     assert host.tick(0.26 + 0.1) == []  # exactly the timeout: not yet
-    status = host.tick(0.26 + 0.1 + 1e-6)
+    # One clock step later it has (the firmware's clock counts milliseconds; the Python
+    # reference trips 1 us after the timeout already).
+    status = host.tick(0.26 + 0.1 + (1e-3 if implementation == "native" else 1e-6))
     assert status == [Frame(MessageType.STATUS, 0, (DeviceState.TRIPPED, VentReason.WATCHDOG, 0, 0, 0))]
     assert device.vented and device.vent_events[-1].reason == VentReason.WATCHDOG
     assert host.tick(1.0) == []  # trips once
@@ -95,9 +123,10 @@ def test_watchdog_vents_when_commands_stop_and_heartbeats_feed_it():
     assert host.tick(2.05) == []
 
 
-def test_any_valid_frame_feeds_the_watchdog():
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_any_valid_frame_feeds_the_watchdog(implementation):
     # Spec: "every valid frame (any type) restarts it", GET_STATUS included.
-    device = PressureDevice(watchdog_timeout=0.1)
+    device = make(implementation, watchdog_timeout=0.1)
     host = Host(device)
     host.arm(t=0.0)
     for t in (0.08, 0.16, 0.24):
@@ -107,8 +136,9 @@ def test_any_valid_frame_feeds_the_watchdog():
     assert host.tick(0.341)[0].fields[1] == VentReason.WATCHDOG
 
 
-def test_receive_runs_the_watchdog_first():
-    device = PressureDevice(watchdog_timeout=0.1)
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_receive_runs_the_watchdog_first(implementation):
+    device = make(implementation, watchdog_timeout=0.1)
     host = Host(device)
     host.arm(t=0.0)
     assert host.tick(0.05) == [] and host.tick(0.1) == []
@@ -118,10 +148,11 @@ def test_receive_runs_the_watchdog_first():
     assert device.vented
 
 
-def test_a_late_caller_does_not_trip_on_bytes_that_waited_for_it():
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_a_late_caller_does_not_trip_on_bytes_that_waited_for_it(implementation):
     # The emulator was descheduled for 0.5 s: the setpoint may have arrived on
     # time, so it is served; the watchdog then counts from it.
-    device = PressureDevice(watchdog_timeout=0.1)
+    device = make(implementation, watchdog_timeout=0.1)
     host = Host(device)
     host.arm(t=0.0)
     assert host.send(MessageType.SET_PRESSURES, 100, 100, 100, t=0.5)[0].type == MessageType.ACK
@@ -134,8 +165,9 @@ def test_a_late_caller_does_not_trip_on_bytes_that_waited_for_it():
     assert device.vented
 
 
-def test_corrupt_frames_beyond_the_limit_vent():
-    device = PressureDevice(corrupt_limit=3)
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_corrupt_frames_beyond_the_limit_vent(implementation):
+    device = make(implementation, corrupt_limit=3)
     host = Host(device)
     host.arm()
     host.send(MessageType.SET_PRESSURES, 800, 0, 0)
@@ -154,8 +186,9 @@ def test_corrupt_frames_beyond_the_limit_vent():
     assert device.vented and device.corrupt_frames == 5
 
 
-def test_setpoint_above_p_max_vents():
-    device = PressureDevice(p_max=2.0)
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_setpoint_above_p_max_vents(implementation):
+    device = make(implementation, p_max=2.0)
     host = Host(device)
     host.arm()
     host.send(MessageType.SET_PRESSURES, 1000, 1000, 0)
@@ -165,8 +198,9 @@ def test_setpoint_above_p_max_vents():
     assert device.vent_reason == VentReason.OUT_OF_RANGE
 
 
-def test_wrong_version_cannot_arm_and_hello_vents_an_armed_device():
-    device = PressureDevice()
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_wrong_version_cannot_arm_and_hello_vents_an_armed_device(implementation):
+    device = make(implementation)
     host = Host(device)
     assert host.send(MessageType.HELLO, 7)[0].fields[0] == 1  # reports its own version
     assert host.send(MessageType.ARM)[0].fields == (ErrorCode.NO_HELLO,)
@@ -182,17 +216,19 @@ def _raw_frame(type_byte, seq, body=b""):
     return wire.cobs_encode(payload + wire.crc16(payload).to_bytes(2, "big")) + b"\x00"
 
 
-def test_device_to_host_types_are_refused():
-    device = PressureDevice()
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_device_to_host_types_are_refused(implementation):
+    device = make(implementation)
     host = Host(device)
     assert host.send(MessageType.ACK, 1, 0, 0, 0) == [Frame(MessageType.NAK, 1, (ErrorCode.UNKNOWN_TYPE,))]
 
 
-def test_an_unknown_type_is_refused_by_name_and_changes_nothing_else():
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_an_unknown_type_is_refused_by_name_and_changes_nothing_else(implementation):
     # Spec (Device behaviour 9): an intact frame of an unknown type gets NAK UNKNOWN_TYPE
     # with its own seq; it neither feeds the watchdog nor counts as a corrupt frame. (The
     # reference device used to answer BAD_FRAME with seq 0 and count it towards the trip.)
-    device = PressureDevice(watchdog_timeout=0.1, corrupt_limit=3)
+    device = make(implementation, watchdog_timeout=0.1, corrupt_limit=3)
     host = Host(device)
     host.arm(t=0.0)
     host.send(MessageType.SET_PRESSURES, 500, 0, 0, t=0.0)
@@ -208,11 +244,12 @@ def test_an_unknown_type_is_refused_by_name_and_changes_nothing_else():
     assert host.tick(1.101)[0].fields[1] == VentReason.WATCHDOG
 
 
-def test_a_request_with_seq_0_is_malformed():
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_a_request_with_seq_0_is_malformed(implementation):
     # Spec: hosts number requests 1..255; seq 0 marks device frames that answer no
     # request, so a request carrying it is not acted on: NAK BAD_FRAME (seq 0), counted
     # towards the corrupt-frame trip, like any malformed frame.
-    device = PressureDevice(corrupt_limit=3)
+    device = make(implementation, corrupt_limit=3)
     host = Host(device)
     host.arm()
     host.send(MessageType.SET_PRESSURES, 700, 0, 0)
@@ -224,10 +261,11 @@ def test_a_request_with_seq_0_is_malformed():
     assert replies[-1] == Frame(MessageType.STATUS, 0, (DeviceState.TRIPPED, VentReason.CORRUPT_FRAMES, 0, 0, 0))
 
 
-def test_arm_while_armed_keeps_the_setpoints_and_arm_after_a_trip_needs_no_new_hello():
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_arm_while_armed_keeps_the_setpoints_and_arm_after_a_trip_needs_no_new_hello(implementation):
     # Spec (Device behaviour 3): ARM while ARMED changes nothing (ACK with the setpoints
     # held); after the device tripped, ARM re-arms at 0 bar within the same session.
-    device = PressureDevice(watchdog_timeout=0.1)
+    device = make(implementation, watchdog_timeout=0.1)
     host = Host(device)
     host.arm(t=0.0)
     host.send(MessageType.SET_PRESSURES, 400, 300, 200, t=0.01)
@@ -238,11 +276,12 @@ def test_arm_while_armed_keeps_the_setpoints_and_arm_after_a_trip_needs_no_new_h
     assert host.send(MessageType.ARM, t=0.23) == [Frame(MessageType.ACK, host.seq, (DeviceState.ARMED, 0, 0, 0))]
 
 
-def test_watchdog_accuracy_bounds():
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_watchdog_accuracy_bounds(implementation):
     # Spec (Device behaviour 7): not before the announced timeout after the last valid
     # frame, and within 5 ms after it (the reference checks on every call; the emulator
     # calls it every millisecond).
-    device = PressureDevice(watchdog_timeout=0.1)
+    device = make(implementation, watchdog_timeout=0.1)
     host = Host(device)
     host.arm(t=1.0)
     t = 1.0
@@ -254,8 +293,9 @@ def test_watchdog_accuracy_bounds():
     assert 0.1 < t - 1.0 <= 0.1 + 0.005
 
 
-def test_fault_hooks_corrupt_replies_and_stall():
-    device = PressureDevice(watchdog_timeout=0.1)
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_fault_hooks_corrupt_replies_and_stall(implementation):
+    device = make(implementation, watchdog_timeout=0.1)
     host = Host(device)
     host.arm()
     device.faults.corrupt_replies = 1
@@ -277,15 +317,16 @@ def test_bad_construction():
         PressureDevice(corrupt_limit=0)
 
 
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
 @settings(deadline=None, max_examples=200)
 @given(st.lists(st.one_of(
     st.binary(max_size=30),
     st.tuples(st.sampled_from(list(MessageType)), st.integers(0, 255),
               st.lists(st.integers(0, 0xFFFF), max_size=5)),
 ), max_size=30))
-def test_no_byte_stream_crashes_the_device_or_exceeds_p_max(chunks):
+def test_no_byte_stream_crashes_the_device_or_exceeds_p_max(implementation, chunks):
     """Fuzz: junk and well-formed frames with random fields, interleaved."""
-    device = PressureDevice(p_max=2.0)
+    device = make(implementation, p_max=2.0)
     Host(device).arm(t=0.0)  # armed, so random setpoints are applied or refused
     t = 0.0
     for chunk in chunks:

@@ -1,0 +1,19 @@
+/* Native (host computer) board port: the regulators and valves are variables, the clock is settable. */
+#ifndef SA_NATIVE_H
+#define SA_NATIVE_H
+
+#include "../core/softarm_protocol.h"
+
+typedef struct {
+    sa_device device;
+    uint32_t now_ms;            /* the clock the core reads */
+    uint16_t outputs[SA_CHANNELS]; /* regulator outputs [mbar] */
+    uint32_t vents;             /* times the vent valves were opened */
+    uint8_t out[512];           /* bytes written to the host since the last take */
+    size_t out_length;
+    size_t out_dropped;
+} sa_native;
+
+void sa_native_init(sa_native *board, uint16_t p_max_mbar, uint16_t watchdog_ms, uint8_t corrupt_limit);
+
+#endif

@@ -75,6 +75,10 @@ class EmulatorOptions:
         Which committed plant FMU to run.
     faults
         When to inject which fault.
+    pressure_firmware
+        ``"python"``: the reference device (``PressureDevice``) answers on the
+        pressure port; ``"native"``: the reference firmware's C core
+        (``firmware/``, built with the host's C compiler) does.
     """
 
     noise_rad: float = 0.005
@@ -82,10 +86,13 @@ class EmulatorOptions:
     physics_step: float = 1e-3
     fmi_version: int = 2
     faults: FaultPlan = field(default_factory=FaultPlan)
+    pressure_firmware: str = "python"
 
     def problems(self) -> List[str]:
         """Every invalid option (empty when valid)."""
         found = list(self.faults.problems())
+        if self.pressure_firmware not in ("python", "native"):
+            found.append(f"pressure_firmware must be 'python' or 'native', not {self.pressure_firmware!r}")
         if not (isinstance(self.noise_rad, (int, float)) and 0 <= self.noise_rad < 1):
             found.append(f"noise_rad must be in [0, 1) rad, not {self.noise_rad!r}")
         if not (isinstance(self.physics_step, (int, float)) and 1e-5 <= self.physics_step <= 0.01):
@@ -178,7 +185,13 @@ class RigEmulator:
         if self._ports:
             raise RuntimeError("rig emulator is already open")
         limits = self.config.limits
-        self._pressure = PressureDevice(p_max=limits.p_max, watchdog_timeout=limits.watchdog_timeout)
+        if self.options.pressure_firmware == "native":
+            from softarm.emulator.native_firmware import NativePressureDevice
+
+            # The reference firmware's C core answers; its regulator outputs drive the physics.
+            self._pressure = NativePressureDevice(p_max=limits.p_max, watchdog_timeout=limits.watchdog_timeout)
+        else:
+            self._pressure = PressureDevice(p_max=limits.p_max, watchdog_timeout=limits.watchdog_timeout)
         self._tracker = self._make_tracker()
         self._physics = self._physics_factory()
         if abs(self._physics.step_size - self.options.physics_step) > 1e-12:
@@ -396,6 +409,9 @@ def build_parser() -> argparse.ArgumentParser:
     noise.add_argument("--paper-noise", action="store_const", dest="noise_rad", const=PAPER_NOISE_RAD,
                        help=f"the pessimistic case: {PAPER_NOISE_RAD:g} rad, the accuracy the paper quotes")
     parser.add_argument("--seed", type=int, help="noise seed (default emulator.seed)")
+    parser.add_argument("--pressure-firmware", choices=("python", "native"), default="python",
+                        help="what answers on the pressure port: the Python reference device (default) "
+                             "or the reference firmware's C core (firmware/, compiled with gcc)")
     parser.add_argument("--fmi-version", type=int, choices=(2, 3),
                         help="which committed plant FMU runs the physics (default emulator.fmi_version)")
     parser.add_argument("--physics-step", type=float, default=1e-3, metavar="S",
@@ -447,7 +463,7 @@ def options_from_args(args: argparse.Namespace, config) -> EmulatorOptions:
         seed=emu.seed if args.seed is None else args.seed,
         physics_step=args.physics_step,
         fmi_version=emu.fmi_version if args.fmi_version is None else args.fmi_version,
-        faults=plan)
+        faults=plan, pressure_firmware=args.pressure_firmware)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

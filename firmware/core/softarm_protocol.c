@@ -74,6 +74,8 @@ static int body_size(uint8_t type)
     case SA_HELLO_REPLY: return 6;
     case SA_NAK: return 1;
     case SA_STATUS: return 8;
+    case 0x84: return 13; /* ACK_MEASURED (devices with sensors) */
+    case 0x85: return 7;  /* HELLO_REPLY_SENSED */
     default: return -1;
     }
 }

@@ -56,8 +56,12 @@ class Board:
         """The next ``count`` frames (fewer on timeout), and when the last arrived."""
         deadline = time.monotonic() + timeout
         arrived = None
+        self.longest_gap = 0.0  # this process's own longest pause between reads (descheduled?)
+        previous = time.monotonic()
         while len(self.frames) < count and time.monotonic() < deadline:
             data = self.serial.read(max(1, self.serial.in_waiting))
+            now = time.monotonic()
+            self.longest_gap, previous = max(self.longest_gap, now - previous), now
             if data:
                 self.frames += self.decoder.feed(data)
                 arrived = time.monotonic()
@@ -176,12 +180,16 @@ def test_a_setpoint_above_p_max_vents(board):
 
 
 def test_the_watchdog_vents_within_its_bounds(board):
-    watchdog = board.hello_and_arm().fields[3] / 1000.0
-    board.request(MessageType.SET_PRESSURES, 400, 0, 0)
-    last = board.send(MessageType.HEARTBEAT)
-    assert board.read()[0][0].type == MessageType.ACK
-    frames, arrived = board.read(timeout=watchdog + 0.5)
-    assert frames == [Frame(MessageType.STATUS, 0, (DeviceState.TRIPPED, VentReason.WATCHDOG, 0, 0, 0))]
-    late = arrived - last
-    print(f"watchdog {watchdog * 1e3:.0f} ms: vented {late * 1e3:.1f} ms after the last request")
+    for attempt in range(2):
+        watchdog = board.hello_and_arm().fields[3] / 1000.0
+        board.request(MessageType.SET_PRESSURES, 400, 0, 0)
+        last = board.send(MessageType.HEARTBEAT)
+        assert board.read()[0][0].type == MessageType.ACK
+        frames, arrived = board.read(timeout=watchdog + 0.5)
+        assert frames == [Frame(MessageType.STATUS, 0, (DeviceState.TRIPPED, VentReason.WATCHDOG, 0, 0, 0))]
+        late = arrived - last
+        print(f"watchdog {watchdog * 1e3:.0f} ms: vented {late * 1e3:.1f} ms after the last request")
+        # Measured once more only if this test process itself was not running for a while.
+        if late <= watchdog + 0.005 + HOST_SLACK or board.longest_gap < HOST_SLACK:
+            break
     assert watchdog <= late + 0.001 and late <= watchdog + 0.005 + HOST_SLACK

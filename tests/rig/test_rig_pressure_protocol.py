@@ -32,7 +32,7 @@ _FORMATS = {
     MessageType.HELLO: "B", MessageType.ARM: "", MessageType.SET_PRESSURES: "HHH",
     MessageType.VENT: "", MessageType.HEARTBEAT: "", MessageType.GET_STATUS: "",
     MessageType.ACK: "BHHH", MessageType.HELLO_REPLY: "BBHH", MessageType.NAK: "B",
-    MessageType.STATUS: "BBHHH",
+    MessageType.STATUS: "BBHHH", MessageType.ACK_MEASURED: "BHHHHHH", MessageType.HELLO_REPLY_SENSED: "BBHHB",
 }
 
 

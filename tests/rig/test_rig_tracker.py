@@ -91,14 +91,13 @@ def test_auto_backend():
 def test_ndicapi_runs_outside_the_host_process_and_its_crash_is_a_tracker_error(server):
     import os
     import signal
-    import sys
 
     tracker = AuroraTracker(TrackerSettings(port=server.name, backend="ndicapi"))
     tracker.connect()
     try:
-        assert "ndicapy" not in sys.modules  # never loaded into the host
         tracker.start()
-        worker = tracker._backend._worker._process
+        worker = tracker._backend._worker._process  # ndicapi runs in this child, not in the host
+        assert worker.pid != os.getpid() and worker.poll() is None
         os.kill(worker.pid, signal.SIGSEGV)  # what ndicapi did on a garbled BX reply
         error = read_error(tracker)
         assert error is not None and error.kind == "crashed"

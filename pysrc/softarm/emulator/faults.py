@@ -42,6 +42,9 @@ class FaultPlan:
         ``"tracker"``): the device vanishes, as when a USB cable is pulled.
     sensor_missing_after
         The tracker reports the sensor missing in every frame.
+    stuck_regulator_after
+        Chamber 1's regulator holds the pressure it has then, whatever is
+        commanded (seen by the host only with ``--pressure-sensors``).
     """
 
     drop_tracker_frames_after: Optional[float] = None
@@ -51,6 +54,7 @@ class FaultPlan:
     close_port_after: Optional[float] = None
     close_port: str = "tracker"
     sensor_missing_after: Optional[float] = None
+    stuck_regulator_after: Optional[float] = None
 
     def problems(self) -> List[str]:
         """Every invalid field, one message each (empty when valid)."""

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, Optional, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple
 
 from softarm.rig.protocols import pressure as wire
 from softarm.rig.protocols.pressure import DeviceState, ErrorCode, Frame, MessageType, VentReason
@@ -59,7 +59,8 @@ class PressureDevice:
     """
 
     def __init__(self, p_max: float = 2.5, watchdog_timeout: float = 0.1, corrupt_limit: int = 3,
-                 channels: int = 3, protocol_version: int = wire.PROTOCOL_VERSION):
+                 channels: int = 3, protocol_version: int = wire.PROTOCOL_VERSION,
+                 sensors: Optional[Callable[[float], Sequence[int]]] = None):
         if not (math.isfinite(p_max) and 0 < p_max <= 65.535):
             raise ValueError(f"p_max must be in (0, 65.535] bar, not {p_max!r}")
         if not (0 < watchdog_timeout <= 65.535):
@@ -71,6 +72,10 @@ class PressureDevice:
         self.corrupt_limit = int(corrupt_limit)
         self.channels = int(channels)
         self.protocol_version = int(protocol_version)
+        self.sensors = sensors
+        """Measured chamber pressures [mbar] at a time [s], or None without sensors: with them,
+        the device answers HELLO with HELLO_REPLY_SENSED and every ACK is an ACK_MEASURED."""
+        self._now = 0.0
         self.faults = DeviceFaults()
         self.state = DeviceState.DISARMED
         self.vent_reason = VentReason.POWER_UP
@@ -169,12 +174,16 @@ class PressureDevice:
         return (self.state, self.vent_reason, *self.setpoints_mbar)
 
     def _ack(self, frame: Frame) -> bytes:
+        if self.sensors is not None:
+            measured = tuple(min(max(int(v), 0), 0xFFFF) for v in self.sensors(self._now))
+            return self._reply(MessageType.ACK_MEASURED, frame.seq, self.state, *self.setpoints_mbar, *measured)
         return self._reply(MessageType.ACK, frame.seq, self.state, *self.setpoints_mbar)
 
     def _nak(self, frame: Frame, code: ErrorCode) -> bytes:
         return self._reply(MessageType.NAK, frame.seq, code)
 
     def _handle(self, frame: Frame, now: float) -> bytes:
+        self._now = now
         self.frames_received += 1
         self._corrupt_in_row = 0
         self._last_valid = now  # any valid frame feeds the watchdog
@@ -185,6 +194,9 @@ class PressureDevice:
                 self._vent(now, VentReason.COMMAND, DeviceState.DISARMED)
             self.state = DeviceState.DISARMED
             self._hello_done = frame.fields[0] == self.protocol_version
+            if self.sensors is not None:
+                return self._reply(MessageType.HELLO_REPLY_SENSED, frame.seq, self.protocol_version,
+                                   self.channels, self.p_max_mbar, int(round(self.watchdog_timeout * 1000)), 0b111)
             return self._reply(MessageType.HELLO_REPLY, frame.seq, self.protocol_version, self.channels,
                                self.p_max_mbar, int(round(self.watchdog_timeout * 1000)))
         if kind == MessageType.ARM:

@@ -75,6 +75,11 @@ class EmulatorOptions:
         Which committed plant FMU to run.
     faults
         When to inject which fault.
+    pressure_sensors
+        The emulated board has pressure sensors: regulators with a first-order
+        response (:data:`REGULATOR_TIME_CONSTANT`) whose outputs it measures
+        and reports in every ACK (``ACK_MEASURED``); the physics gets the
+        regulators' outputs.
     pressure_firmware
         ``"python"``: the reference device (``PressureDevice``) answers on the
         pressure port; ``"native"``: the reference firmware's C core
@@ -87,12 +92,15 @@ class EmulatorOptions:
     fmi_version: int = 2
     faults: FaultPlan = field(default_factory=FaultPlan)
     pressure_firmware: str = "python"
+    pressure_sensors: bool = False
 
     def problems(self) -> List[str]:
         """Every invalid option (empty when valid)."""
         found = list(self.faults.problems())
         if self.pressure_firmware not in ("python", "native"):
             found.append(f"pressure_firmware must be 'python' or 'native', not {self.pressure_firmware!r}")
+        if self.pressure_sensors and self.pressure_firmware == "native":
+            found.append("pressure_sensors: the native firmware port has no pressure sensors")
         if not (isinstance(self.noise_rad, (int, float)) and 0 <= self.noise_rad < 1):
             found.append(f"noise_rad must be in [0, 1) rad, not {self.noise_rad!r}")
         if not (isinstance(self.physics_step, (int, float)) and 1e-5 <= self.physics_step <= 0.01):
@@ -100,6 +108,41 @@ class EmulatorOptions:
         if self.fmi_version not in (2, 3):
             found.append(f"fmi_version must be 2 or 3, not {self.fmi_version!r}")
         return found
+
+
+REGULATOR_TIME_CONSTANT = 0.03
+"""Time constant of the emulated regulators' first-order response [s] (with ``pressure_sensors``)."""
+
+
+class Regulators:
+    """Three proportional regulators with a first-order response, as measured by the board's sensors."""
+
+    def __init__(self, time_constant: float = REGULATOR_TIME_CONSTANT):
+        self.time_constant = time_constant
+        self.actual = [0.0, 0.0, 0.0]
+        """Chamber pressures [mbar]."""
+        self.stuck = [False, False, False]
+        self._at: Optional[float] = None
+
+    def update(self, now: float, setpoints_mbar) -> None:
+        """Advance to ``now`` [s] towards the setpoints [mbar] (a vent is immediate)."""
+        dt = 0.0 if self._at is None else max(0.0, now - self._at)
+        self._at = now
+        decay = math.exp(-dt / self.time_constant)
+        vented = not any(setpoints_mbar)  # the vent valves open: every chamber empties at once
+        for ch, target in enumerate(setpoints_mbar):
+            if vented:
+                self.actual[ch] = 0.0
+            elif not self.stuck[ch]:
+                self.actual[ch] = target + (self.actual[ch] - target) * decay
+
+    def measured_mbar(self, now: float):
+        """What the sensors read [mbar]."""
+        return tuple(int(round(v)) for v in self.actual)
+
+    @property
+    def actual_bar(self):
+        return tuple(v / 1000.0 for v in self.actual)
 
 
 REST_POSE = (0.8660254037844387, 0.0, 0.5, 0.0)
@@ -156,6 +199,7 @@ class RigEmulator:
         self._thread: Optional[threading.Thread] = None
         self._ports: dict = {}
         self._pressure = None
+        self._regulators: Optional[Regulators] = None
         self._tracker = None
         self._physics = None
         self._t0 = 0.0
@@ -191,7 +235,12 @@ class RigEmulator:
             # The reference firmware's C core answers; its regulator outputs drive the physics.
             self._pressure = NativePressureDevice(p_max=limits.p_max, watchdog_timeout=limits.watchdog_timeout)
         else:
-            self._pressure = PressureDevice(p_max=limits.p_max, watchdog_timeout=limits.watchdog_timeout)
+            sensors = None
+            if self.options.pressure_sensors:
+                self._regulators = Regulators()
+                sensors = self._regulators.measured_mbar
+            self._pressure = PressureDevice(p_max=limits.p_max, watchdog_timeout=limits.watchdog_timeout,
+                                            sensors=sensors)
         self._tracker = self._make_tracker()
         self._physics = self._physics_factory()
         if abs(self._physics.step_size - self.options.physics_step) > 1e-12:
@@ -302,7 +351,11 @@ class RigEmulator:
     def _serve_pressure(self, now: float, t: float) -> None:
         port = self._ports["pressure"]
         data = port.read()
+        if self._regulators is not None:
+            self._regulators.update(now, self._pressure.setpoints_mbar)
         reply = self._pressure.receive(data, now) if data else self._pressure.tick(now)
+        if self._regulators is not None:
+            self._regulators.update(now, self._pressure.setpoints_mbar)
         if reply and not self._stalled:
             port.write(reply)
         self._log_new_vents()
@@ -321,7 +374,8 @@ class RigEmulator:
         due = int(t / self.options.physics_step)
         if due <= self._steps:
             return
-        self.moment = self.geometry.moment(self._pressure.pressures)
+        pressures = self._pressure.pressures if self._regulators is None else self._regulators.actual_bar
+        self.moment = self.geometry.moment(pressures)
         while self._steps < due:
             physics.apply(self.moment)
             sample = physics.advance()
@@ -344,6 +398,9 @@ class RigEmulator:
             self._stalled = True
         elif name == "corrupt_pressure_after":
             self._pressure.faults.corrupt_replies = -1
+        elif name == "stuck_regulator_after":
+            if self._regulators is not None:
+                self._regulators.stuck[0] = True
         elif name == "close_port_after":
             port = self._ports[self.options.faults.close_port]
             port.close()
@@ -409,6 +466,9 @@ def build_parser() -> argparse.ArgumentParser:
     noise.add_argument("--paper-noise", action="store_const", dest="noise_rad", const=PAPER_NOISE_RAD,
                        help=f"the pessimistic case: {PAPER_NOISE_RAD:g} rad, the accuracy the paper quotes")
     parser.add_argument("--seed", type=int, help="noise seed (default emulator.seed)")
+    parser.add_argument("--pressure-sensors", action="store_true",
+                        help="the emulated board measures its chamber pressures (first-order regulators, "
+                             "30 ms) and reports them in every ACK (ACK_MEASURED)")
     parser.add_argument("--pressure-firmware", choices=("python", "native"), default="python",
                         help="what answers on the pressure port: the Python reference device (default) "
                              "or the reference firmware's C core (firmware/, compiled with gcc)")
@@ -437,6 +497,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="which port --close-port-after closes (default tracker)")
     faults.add_argument("--sensor-missing-after", type=float, metavar="S",
                         help="the tracker reports the sensor missing")
+    faults.add_argument("--stuck-regulator-after", type=float, metavar="S",
+                        help="chamber 1's regulator holds its pressure from then on (with --pressure-sensors "
+                             "the host sees the measured pressure leave the commanded one)")
     return parser
 
 
@@ -456,14 +519,15 @@ def options_from_args(args: argparse.Namespace, config) -> EmulatorOptions:
         stall_after=args.stall_after,
         close_port_after=args.close_port_after,
         close_port=args.close_port,
-        sensor_missing_after=args.sensor_missing_after)
+        sensor_missing_after=args.sensor_missing_after,
+        stuck_regulator_after=args.stuck_regulator_after)
     emu = config.emulator
     return EmulatorOptions(
         noise_rad=emu.noise_rad if args.noise_rad is None else args.noise_rad,
         seed=emu.seed if args.seed is None else args.seed,
         physics_step=args.physics_step,
         fmi_version=emu.fmi_version if args.fmi_version is None else args.fmi_version,
-        faults=plan, pressure_firmware=args.pressure_firmware)
+        faults=plan, pressure_firmware=args.pressure_firmware, pressure_sensors=args.pressure_sensors)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

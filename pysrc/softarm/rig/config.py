@@ -100,6 +100,11 @@ class LimitsConfig:
     ack_timeout: float = 0.02
     """How long the host waits for the device's acknowledgement [s]; with
     ``ports.pressure_ack_mode = "sync"`` it must be below the control period."""
+    pressure_band: float = 0.2
+    """Devices with pressure sensors: largest accepted difference between a chamber's
+    measured and commanded pressure [bar] ..."""
+    pressure_band_time: float = 0.25
+    """... for longer than this [s] it is a fault (a stuck regulator, a leak)."""
 
 
 @dataclass(frozen=True)
@@ -356,6 +361,10 @@ def _check_sections(raw: Dict[str, Dict[str, Any]], c: _Checker) -> Dict[str, Di
             watchdog_timeout=c.number("limits.watchdog_timeout", lim["watchdog_timeout"], 0.0, 5.0,
                                       lo_open=True, unit="s"),
             ack_timeout=c.number("limits.ack_timeout", lim["ack_timeout"], 0.0, 1.0, lo_open=True, unit="s"),
+            pressure_band=c.number("limits.pressure_band", lim["pressure_band"], 0.0, P_MAX_HARDWARE,
+                                   lo_open=True, unit="bar"),
+            pressure_band_time=c.number("limits.pressure_band_time", lim["pressure_band_time"], 0.0, 10.0,
+                                        unit="s"),
         ),
         "rates": dict(
             control_hz=c.number("rates.control_hz", rates["control_hz"], 1.0, 2000.0, unit="Hz"),

@@ -102,7 +102,7 @@ class RigPlant:
     """
 
     extra_columns: Tuple[str, ...] = ("q_measured", "frame_number", "frame_age",
-                                      "p1", "p2", "p3", "lateness")
+                                      "p1", "p2", "p3", "lateness", "m1", "m2", "m3")
     """Raw tracker angle [rad], its frame number, its age at the tick [s], the
     three commanded pressures [bar] and how late the tick woke [s]."""
 
@@ -134,6 +134,8 @@ class RigPlant:
         self.rest_pose = None
         self._last_woke = 0.0
         self._worst_gap = 0.0
+        self._measured = (NAN, NAN, NAN)
+        self._mismatch_since: Optional[float] = None
         self.rest_pose_stats: dict = {}
         """Spread, drift and noise of the rest-pose capture [rad] (for the metadata)."""
         self.fault: Optional[RigFault] = None
@@ -201,6 +203,30 @@ class RigPlant:
             raise
         except BaseException as exc:
             self._fail(exc)
+        self._check_measured()
+
+    def _check_measured(self) -> None:
+        """Devices with sensors: each ACK's measured pressures against the setpoints it holds."""
+        ack = getattr(self.link, "last_ack", None)
+        measured = getattr(ack, "measured", None)
+        if measured is None:
+            return
+        self._measured = measured
+        lim = self.config.limits
+        worst = max(range(3), key=lambda ch: abs(measured[ch] - ack.pressures[ch]))
+        off = abs(measured[worst] - ack.pressures[worst])
+        now = self._clock()
+        if off <= lim.pressure_band:
+            self._mismatch_since = None
+            return
+        if self._mismatch_since is None:
+            self._mismatch_since = now
+        elif now - self._mismatch_since > lim.pressure_band_time:
+            self._fault(safety.PressureMismatch(
+                f"chamber {worst + 1} measured {measured[worst]:.3f} bar while {ack.pressures[worst]:.3f} bar "
+                f"was commanded, off by more than limits.pressure_band = {lim.pressure_band:g} bar for "
+                f"{(now - self._mismatch_since) * 1e3:.0f} ms (limits.pressure_band_time = "
+                f"{lim.pressure_band_time:g} s)", self._t))
 
     def advance(self) -> PlantSample:
         """Wait for the next tick, read the tracker, estimate, check; return the sample."""
@@ -355,7 +381,8 @@ class RigPlant:
         if not (math.isfinite(q) and math.isfinite(qd)):
             self._fault(safety.NonFinite(f"estimated angle/velocity ({q!r}, {qd!r})", t))
         p1, p2, p3 = self._pressures
-        self._extras = (q_measured, float(frame.frame_number), now - frame.t_host, p1, p2, p3, lateness)
+        self._extras = (q_measured, float(frame.frame_number), now - frame.t_host, p1, p2, p3, lateness,
+                        *self._measured)
         return PlantSample(t, q, qd, NAN)
 
     # -- the vent-first policy ----------------------------------------

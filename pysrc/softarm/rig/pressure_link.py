@@ -63,6 +63,8 @@ class DeviceInfo:
     """Device's own setpoint limit [bar]."""
     watchdog_timeout: float
     """Device's watchdog timeout [s]."""
+    sensors: int = 0
+    """Bit mask of the chambers with a pressure sensor (bit 0: chamber 1); 0 without sensors."""
 
 
 @dataclass(frozen=True)
@@ -72,6 +74,8 @@ class Ack:
     seq: int
     state: DeviceState
     pressures: Tuple[float, float, float]
+    measured: Optional[Tuple[float, float, float]] = None
+    """Measured chamber pressures [bar] (devices with sensors), else None."""
 
 
 class PressureLink:
@@ -203,12 +207,13 @@ class PressureLink:
         # A lone delimiter ends whatever partial frame the device may hold.
         self._write(bytes((wire.DELIMITER,)))
         seq = self._send(MessageType.HELLO, wire.PROTOCOL_VERSION)
-        reply = self._await(seq, self.connect_timeout, MessageType.HELLO_REPLY,
+        reply = self._await(seq, self.connect_timeout, (MessageType.HELLO_REPLY, MessageType.HELLO_REPLY_SENSED),
                             "no HELLO reply within {timeout:g} s from {port!r}: " + _HINT_WIRE
                             + ", and that the firmware implements the SoftArm pressure protocol",
                             handshake=True)
-        version, channels, p_max_mbar, watchdog_ms = reply.fields
-        info = DeviceInfo(version, channels, p_max_mbar / 1000.0, watchdog_ms / 1000.0)
+        version, channels, p_max_mbar, watchdog_ms, *sensors = reply.fields
+        info = DeviceInfo(version, channels, p_max_mbar / 1000.0, watchdog_ms / 1000.0,
+                          sensors[0] if sensors else 0)
         problems = []
         if version != wire.PROTOCOL_VERSION:
             problems.append(f"device speaks protocol version {version}, this host {wire.PROTOCOL_VERSION}: "
@@ -392,7 +397,7 @@ class PressureLink:
             self._fail(f"corrupt frame from the device ({bad[0]}): " + _HINT_WIRE, "corrupt")
         self._frames.extend(frames)
 
-    def _await(self, seq: int, timeout: float, expected: MessageType, timeout_message: str,
+    def _await(self, seq: int, timeout: float, expected, timeout_message: str,
                handshake: bool = False) -> Frame:
         """The reply to request ``seq``; any other frame is a protocol error.
 
@@ -401,14 +406,15 @@ class PressureLink:
         session begins with the reply to this HELLO.
         """
         deadline = time.monotonic() + timeout
+        accepted = expected if isinstance(expected, tuple) else (expected,)
         while True:
             while self._frames:
                 frame = self._frames.pop(0)
-                if handshake and frame.type >= 0x80 and (frame.type, frame.seq) != (expected, seq):
+                if handshake and frame.type >= 0x80 and (frame.type not in accepted or frame.seq != seq):
                     continue
                 self._check_unexpected(frame, seq)
-                if frame.type != expected:
-                    self._fail(f"expected {expected.name} for request {seq}, got {frame.type.name}: "
+                if frame.type not in accepted:
+                    self._fail(f"expected {accepted[0].name} for request {seq}, got {frame.type.name}: "
                                "is another program writing to the port, or is it a loopback?")
                 return frame
             if time.monotonic() >= deadline:
@@ -432,7 +438,7 @@ class PressureLink:
                        "a lost or duplicated frame; " + _HINT_WIRE)
 
     def _await_ack(self, seq: int) -> Ack:
-        frame = self._await(seq, self.ack_timeout, MessageType.ACK,
+        frame = self._await(seq, self.ack_timeout, wire.ACK_TYPES,
                             "no ACK within {timeout:g} s for request " + str(seq)
                             + " from {port!r}: the device stalled or the link is too slow; " + _HINT_WIRE
                             + " (and lower the USB adapter's latency timer)")
@@ -444,7 +450,12 @@ class PressureLink:
             device_state = DeviceState(state)
         except ValueError:
             self._fail(f"ACK reports unknown device state {state}: check the firmware version")
-        self.last_ack = Ack(frame.seq, device_state, wire.mbar_to_bar(mbar))
+        sensing = bool(self.device and self.device.sensors)
+        if (frame.type == MessageType.ACK_MEASURED) != sensing and self.device is not None:
+            self._fail(f"device sent {frame.type.name} although its HELLO reply "
+                       + ("announced" if sensing else "did not announce") + " pressure sensors: check the firmware")
+        measured = wire.mbar_to_bar(mbar[3:]) if frame.type == MessageType.ACK_MEASURED else None
+        self.last_ack = Ack(frame.seq, device_state, wire.mbar_to_bar(mbar[:3]), measured)
         return self.last_ack
 
     def _check_set_ack(self, ack: Ack, mbar: Tuple[int, ...]) -> None:
@@ -486,7 +497,7 @@ class PressureLink:
                 continue
             frame = self._frames.pop(0)
             self._check_unexpected(frame, seq)
-            if frame.type != MessageType.ACK:
+            if frame.type not in wire.ACK_TYPES:
                 self._fail(f"expected ACK for request {seq}, got {frame.type.name}: "
                            "is another program writing to the port?")
             self._outstanding.popleft()

@@ -26,7 +26,7 @@ from softarm.plants.base import PlantError
 __all__ = [
     "EXIT_OK", "EXIT_USAGE", "EXIT_RIG_FAULT", "EXIT_INTERRUPTED",
     "RigFault", "StaleFrame", "MissingFrame", "OutOfVolume", "AngleLimit",
-    "NonFinite", "SerialError", "PortVanished", "HeartbeatAck", "Interrupted", "RestPose",
+    "NonFinite", "SerialError", "PortVanished", "HeartbeatAck", "Interrupted", "RestPose", "PressureMismatch",
     "FAULT_TYPES", "VentUnconfirmed", "NothingToVent", "vent_first", "SignalGuard",
 ]
 
@@ -199,8 +199,17 @@ class RestPose(RigFault):
              "noise, and calibration.rest_pose_max_spread in the config")
 
 
+class PressureMismatch(RigFault):
+    """A chamber's measured pressure stayed away from the commanded one (devices with sensors)."""
+
+    kind = "pressure_mismatch"
+    summary = "measured pressure differs from the commanded one"
+    check = ("that chamber's regulator (stuck?), its tubing and the chamber (leak?), the pressure "
+             "sensor, and limits.pressure_band / limits.pressure_band_time in the config")
+
+
 FAULT_TYPES = (StaleFrame, MissingFrame, OutOfVolume, AngleLimit, NonFinite,
-               SerialError, PortVanished, HeartbeatAck, Interrupted, RestPose)
+               SerialError, PortVanished, HeartbeatAck, Interrupted, RestPose, PressureMismatch)
 """Every concrete fault type, for documentation and tests."""
 
 

@@ -51,6 +51,10 @@ class MessageType(enum.IntEnum):
     HELLO_REPLY = 0x81
     NAK = 0x82
     STATUS = 0x83
+    ACK_MEASURED = 0x84
+    """ACK of a device with pressure sensors: also the measured pressures."""
+    HELLO_REPLY_SENSED = 0x85
+    """HELLO_REPLY of a device with pressure sensors: also which chambers have one."""
 
 
 class ErrorCode(enum.IntEnum):
@@ -109,7 +113,11 @@ _BODY_FORMATS = {
     MessageType.HELLO_REPLY: "<BBHH",   # version, channels, p_max [mbar], watchdog [ms]
     MessageType.NAK: "<B",              # error code
     MessageType.STATUS: "<BB3H",        # state, vent reason, held setpoints [mbar]
+    MessageType.ACK_MEASURED: "<B6H",   # state, held setpoints [mbar], measured pressures [mbar]
+    MessageType.HELLO_REPLY_SENSED: "<BBHHB",  # as HELLO_REPLY, then sensor bit mask (bit i: chamber i+1)
 }
+ACK_TYPES = (MessageType.ACK, MessageType.ACK_MEASURED)
+"""The two acknowledgement types (a device sends one of them, always the same)."""
 BODY_SIZES = {t: struct.calcsize(f) for t, f in _BODY_FORMATS.items()}
 
 

@@ -466,3 +466,26 @@ def test_every_documented_url_kind_in_every_ack_mode(serve, transport, ack_mode)
     finally:
         if transport == "socket":
             server.close()
+
+
+def test_a_device_with_sensors_announces_them_and_every_ack_carries_measured_pressures(serve):
+    measured = [(0, 0, 0)]
+    server = serve(PressureDevice(sensors=lambda now: measured[0]))
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=ACK_TIMEOUT)
+    assert link.connect().sensors == 0b111
+    link.start()
+    measured[0] = (480, 10, 0)
+    link.set_pressures((0.5, 0.0, 0.0))
+    assert link.last_ack.pressures == (0.5, 0.0, 0.0) and link.last_ack.measured == (0.48, 0.01, 0.0)
+    link.close()
+
+
+def test_measured_acks_from_a_device_that_announced_no_sensors_are_refused(serve):
+    device = PressureDevice()
+    server = serve(device)
+    link = PressureLink(server.name, ack_mode="sync", ack_timeout=ACK_TIMEOUT)
+    assert link.connect().sensors == 0
+    device.sensors = lambda now: (0, 0, 0)  # the firmware changes its mind
+    with pytest.raises(PressureLinkError) as info:
+        link.start()
+    assert_safe_failure(info, link, "ACK_MEASURED although its HELLO reply did not announce", "protocol")

@@ -84,7 +84,11 @@ class CalibrationConfig:
     rest_pose_samples: int = setting(40, ge=1, le=10_000)
     """Tracker frames averaged to capture the rest pose at start-up."""
     rest_pose_max_spread: float = setting(0.02, unit="rad", gt=0.0, le=0.5)
-    """Largest angular spread of those frames accepted as 'at rest' [rad]."""
+    """Largest deviation of a frame from their mean accepted as 'at rest', beyond six
+    times the tracker noise measured from those frames [rad]."""
+    rest_pose_max_drift: float = setting(0.005, unit="rad", ge=0.0, le=0.5)
+    """Largest change of the mean orientation between the first and the second half of
+    those frames, beyond six times what the measured noise alone gives [rad]."""
 
 
 @dataclass(frozen=True)
@@ -109,6 +113,11 @@ class LimitsConfig:
     ack_timeout: float = setting(0.02, unit="s", gt=0.0, le=1.0)
     """How long the host waits for the device's acknowledgement [s]; with
     ``ports.pressure_ack_mode = "sync"`` it must be below the control period."""
+    pressure_band: float = setting(0.2, unit="bar", gt=0.0, le=P_MAX_HARDWARE)
+    """Devices with pressure sensors: largest accepted difference between a chamber's
+    measured and commanded pressure [bar] ..."""
+    pressure_band_time: float = setting(0.25, unit="s", ge=0.0, le=10.0)
+    """... for longer than this [s] it is a fault (a stuck regulator, a leak)."""
 
 
 @dataclass(frozen=True)
@@ -187,8 +196,11 @@ class ControllerConfig:
 class EmulatorConfig:
     """Rig emulator options (ignored on the real rig)."""
 
-    noise_rad: float = setting(0.035, unit="rad", ge=0.0, le=1.0)
-    """Standard deviation of the emulated tracker angle noise [rad]."""
+    noise_rad: float = setting(0.005, unit="rad", ge=0.0, le=1.0)
+    """Standard deviation of the emulated tracker orientation noise per axis [rad]: the
+    Aurora's specified orientation accuracy (a fraction of a degree RMS, about 0.005 rad;
+    its frame-to-frame jitter is lower still). The paper's 0.035 rad is the pessimistic
+    case (``rig_emulator.py --paper-noise``)."""
     seed: int = setting(0, ge=0)
     """Random seed of that noise."""
     fmi_version: int = setting(2, ge=2, le=3)

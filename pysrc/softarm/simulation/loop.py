@@ -33,6 +33,7 @@ from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
+from softarm.errors import FaultKind
 from softarm.control.base import Controller, Measurement, ReferenceSample
 from softarm.plants.base import Plant, PlantError
 from softarm.simulation.metrics import Metrics, compute_metrics
@@ -263,6 +264,9 @@ class _NonFiniteControl(ArithmeticError):
 
 
 def _classify(exc: BaseException) -> str:
+    if isinstance(exc, KeyboardInterrupt) or getattr(exc, "kind", None) == FaultKind.INTERRUPTED:
+        # A signal is an interruption, however the plant reports it (the rig vents first).
+        return INTERRUPTED
     if isinstance(exc, PlantError):
         return PLANT_ERROR
     if isinstance(exc, _NonFiniteControl):

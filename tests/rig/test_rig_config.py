@@ -176,5 +176,8 @@ def test_link_construction_opens_no_port_and_checks_its_settings():
     assert link.port_url == "/dev/ttyACM0" and not link.is_open
     with pytest.raises(ValueError) as info:
         PressureLink("", baud=0, p_max=3.0, ack_timeout=-1, ack_mode="later")
-    for fragment in ("port must be", "baud must be", "p_max must be in (0, 2.5]", "ack_timeout", "ack_mode"):
+    # The configuration's rules and locations (one declaration of each), not a copy of them.
+    for fragment in ("ports.pressure_port: must not be empty", "ports.pressure_baud: must be in [1200, 4000000]",
+                     "limits.p_max: must be in (0, 2.5] [bar]", "limits.ack_timeout: must be in (0, 1] [s]",
+                     "ports.pressure_ack_mode: must be one of 'sync', 'pipelined'"):
         assert fragment in str(info.value)

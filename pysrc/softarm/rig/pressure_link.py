@@ -24,7 +24,8 @@ import numpy as np
 import serial
 
 from softarm.rig.protocols import pressure as wire
-from .config import P_MAX_HARDWARE, RigConfig
+from softarm.errors import Problem, ProblemsError
+from softarm.rig.config import RigConfig, check_values
 from softarm.rig.protocols.pressure import DeviceState, ErrorCode, Frame, MessageType, VentReason
 
 _HINT_WIRE = ("check the cable, the port name, that the baud rate matches the firmware's, "
@@ -117,21 +118,14 @@ class PressureLink:
     def __init__(self, port: str, baud: int = 115200, *, p_max: float = 2.0, ack_timeout: float = 0.02,
                  heartbeat_period: float = 0.02, ack_mode: str = "pipelined", connect_timeout: float = 1.0,
                  watchdog_limit: float = 0.1, serial_for_url: Optional[Callable[..., serial.SerialBase]] = None):
-        problems = []
-        if not isinstance(port, str) or not port.strip():
-            problems.append(f"port must be a pyserial URL such as /dev/ttyACM0, not {port!r}")
-        if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
-            problems.append(f"baud must be a positive integer, not {baud!r}")
-        if not (isinstance(p_max, (int, float)) and 0 < p_max <= P_MAX_HARDWARE):
-            problems.append(f"p_max must be in (0, {P_MAX_HARDWARE}] bar, not {p_max!r}")
-        for name, value in (("ack_timeout", ack_timeout), ("heartbeat_period", heartbeat_period),
-                            ("connect_timeout", connect_timeout), ("watchdog_limit", watchdog_limit)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                problems.append(f"{name} must be a positive number of seconds, not {value!r}")
-        if ack_mode not in ("sync", "pipelined"):
-            problems.append(f"ack_mode must be 'sync' or 'pipelined', not {ack_mode!r}")
+        # The configuration's own rules (softarm.rig.config): the link accepts what it does.
+        problems = check_values({"ports.pressure_port": port, "ports.pressure_baud": baud, "limits.p_max": p_max,
+                                 "limits.ack_timeout": ack_timeout, "limits.heartbeat_period": heartbeat_period,
+                                 "limits.watchdog_timeout": watchdog_limit, "ports.pressure_ack_mode": ack_mode})
+        if not (isinstance(connect_timeout, (int, float)) and math.isfinite(connect_timeout) and connect_timeout > 0):
+            problems.append(Problem("connect_timeout", f"must be a positive number of seconds, not {connect_timeout!r}"))
         if problems:
-            raise ValueError("pressure link settings: " + "; ".join(problems))
+            raise ProblemsError(problems, "pressure link settings")
         self.port_url = port
         self.baud = baud
         self.p_max = float(p_max)

@@ -387,7 +387,9 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
     from softarm.simulation.live_recorder import LiveRecorder
     from softarm.simulation.recorder import BASE_COLUMNS
 
-    out_dir = prepare_output(out_dir)
+    # An emulator started separately may already be writing its event log here: only a run
+    # that starts its own emulator replaces that log.
+    out_dir = prepare_output(out_dir, also=("emulator_events.jsonl",) if emulator else ())
     extra = {"out_dir": str(out_dir), "rig_config": config.to_dict(), "reference_name": reference_name,
              "mode": "emulator" if emulator else "rig", "scheduling_policy": current_policy()}
     with SignalGuard() as guard:

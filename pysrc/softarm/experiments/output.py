@@ -20,14 +20,17 @@ from softarm.simulation.loop import COMPLETED, INTERRUPTED, RunResult
 
 __all__ = ["OUTPUT_NAMES", "PLOT_POINTS", "full_title", "prepare_output", "save_data", "save_plots"]
 
-OUTPUT_NAMES = ("timeseries.csv", "live.csv", "metadata.json", "plots", "emulator_events.jsonl")
+OUTPUT_NAMES = ("timeseries.csv", "live.csv", "metadata.json", "plots")
 """What a run writes into its folder; an earlier run's copies are removed first (nothing else is)."""
 PLOT_POINTS = 200_000
 """Most points drawn per curve (longer runs are drawn decimated; the files keep every row)."""
 
 
-def prepare_output(out_dir) -> Path:
+def prepare_output(out_dir, also: tuple = ()) -> Path:
     """The result folder, created; outputs of an earlier run in it removed.
+
+    ``also`` names further outputs of this kind of run (the emulator's event
+    log, when the run starts the emulator itself).
 
     Raises
     ------
@@ -42,7 +45,7 @@ def prepare_output(out_dir) -> Path:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ProblemsError([Problem("--out", f"cannot create the result folder {out}: {exc.strerror}")]) from None
-    for name in OUTPUT_NAMES:
+    for name in OUTPUT_NAMES + tuple(also):
         stale = out / name
         if stale.is_dir() and not stale.is_symlink():
             shutil.rmtree(stale)

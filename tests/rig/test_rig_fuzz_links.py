@@ -5,8 +5,8 @@ adapter, safety checks) in the real loop (``run_loop``, observer-based
 controller on the sine of eq. 37) over pseudo-terminals, against the
 reference device state machines whose replies are damaged by a seeded
 :class:`support.rig_fuzz.Mutator` (one device at a time). The sensor does
-not move, so the controller winds the pressures up to the clamp: the
-chambers are driven at p_max while the stream is damaged.
+not move while the reference rises, so the chambers are pressurised (about
+0.15-0.25 bar within 2 s) while the stream is damaged.
 
 Every case must end in one of two ways: the run completes, or a rig fault
 stops it with the chambers vented (acknowledged, or VENT sent and the

@@ -74,8 +74,8 @@ static int body_size(uint8_t type)
     case SA_HELLO_REPLY: return 6;
     case SA_NAK: return 1;
     case SA_STATUS: return 8;
-    case 0x84: return 13; /* ACK_MEASURED (devices with sensors) */
-    case 0x85: return 7;  /* HELLO_REPLY_SENSED */
+    case SA_ACK_MEASURED: return 13;
+    case SA_HELLO_REPLY_SENSED: return 7;
     default: return -1;
     }
 }
@@ -88,7 +88,7 @@ static void put_u16(uint8_t *at, uint16_t value)
 
 static void send(sa_device *d, uint8_t type, uint8_t seq, const uint8_t *body, size_t body_length)
 {
-    uint8_t payload[2 + 8 + 2];
+    uint8_t payload[2 + 13 + 2];
     uint8_t wire[sizeof payload + 2 + 1];
     uint16_t crc;
     int n;
@@ -108,12 +108,24 @@ static void send(sa_device *d, uint8_t type, uint8_t seq, const uint8_t *body, s
 
 static void send_ack(sa_device *d, uint8_t seq)
 {
-    uint8_t body[7];
+    uint8_t body[13];
+    uint8_t ch;
     body[0] = d->state;
-    put_u16(body + 1, d->setpoints[0]);
-    put_u16(body + 3, d->setpoints[1]);
-    put_u16(body + 5, d->setpoints[2]);
-    send(d, SA_ACK, seq, body, sizeof body);
+    for (ch = 0; ch < SA_CHANNELS; ++ch)
+        put_u16(body + 1 + 2 * ch, d->setpoints[ch]);
+    if (!d->hal.read_pressure) {
+        send(d, SA_ACK, seq, body, 7);
+        return;
+    }
+    /* A board with sensors: ACK_MEASURED, what the sensors read now (a chamber whose
+     * sensor fails to read reports its setpoint). */
+    for (ch = 0; ch < SA_CHANNELS; ++ch) {
+        uint16_t mbar = d->setpoints[ch];
+        if (d->hal.read_pressure(d->hal.ctx, ch, &mbar) != 0)
+            mbar = d->setpoints[ch];
+        put_u16(body + 7 + 2 * ch, mbar);
+    }
+    send(d, SA_ACK_MEASURED, seq, body, sizeof body);
 }
 
 static void send_status(sa_device *d, uint8_t seq)
@@ -178,7 +190,7 @@ static void handle(sa_device *d, uint8_t type, uint8_t seq, const uint8_t *body,
     d->have_valid = 1;
     switch (type) {
     case SA_HELLO: {
-        uint8_t reply[6];
+        uint8_t reply[7];
         if (d->state == SA_ARMED)
             vent(d, SA_REASON_COMMAND, SA_DISARMED);
         d->state = SA_DISARMED;
@@ -187,7 +199,12 @@ static void handle(sa_device *d, uint8_t type, uint8_t seq, const uint8_t *body,
         reply[1] = SA_CHANNELS;
         put_u16(reply + 2, d->p_max_mbar);
         put_u16(reply + 4, d->watchdog_ms);
-        send(d, SA_HELLO_REPLY, seq, reply, sizeof reply);
+        if (d->hal.read_pressure) {
+            reply[6] = 0x07; /* every chamber has a sensor */
+            send(d, SA_HELLO_REPLY_SENSED, seq, reply, 7);
+        } else {
+            send(d, SA_HELLO_REPLY, seq, reply, 6);
+        }
         return;
     }
     case SA_ARM:

@@ -12,7 +12,7 @@
  * sa_poll() often (every millisecond is plenty) for the watchdog.
  *
  * No dynamic memory, no floating point, no recursion; about 60 bytes of
- * receive buffer and 24 bytes of transmit buffer on the stack.
+ * receive buffer and 36 bytes of transmit buffer on the stack.
  */
 #ifndef SOFTARM_PROTOCOL_H
 #define SOFTARM_PROTOCOL_H
@@ -34,7 +34,8 @@ extern "C" {
 enum {
     SA_HELLO = 0x01, SA_ARM = 0x02, SA_SET_PRESSURES = 0x03, SA_VENT = 0x04,
     SA_HEARTBEAT = 0x05, SA_GET_STATUS = 0x06,
-    SA_ACK = 0x80, SA_HELLO_REPLY = 0x81, SA_NAK = 0x82, SA_STATUS = 0x83
+    SA_ACK = 0x80, SA_HELLO_REPLY = 0x81, SA_NAK = 0x82, SA_STATUS = 0x83,
+    SA_ACK_MEASURED = 0x84, SA_HELLO_REPLY_SENSED = 0x85 /* boards with pressure sensors */
 };
 
 /* Device states. */
@@ -58,8 +59,9 @@ typedef struct {
     void (*set_pressure)(void *ctx, uint8_t chamber, uint16_t mbar);
     /* Vent: every regulator to 0 bar and the vent valves open, at once. */
     void (*vent)(void *ctx);
-    /* Optional (NULL when the rig has no sensors): measured pressure of a
-     * chamber [mbar]; return 0 on success. Not used by protocol version 1. */
+    /* Optional (NULL when the board has no sensors): measured pressure of a
+     * chamber [mbar]; return 0 on success. With it the board announces its
+     * sensors (HELLO_REPLY_SENSED) and every ACK is an ACK_MEASURED. */
     int (*read_pressure)(void *ctx, uint8_t chamber, uint16_t *mbar);
     /* Milliseconds since some start; wraps at 2^32 (handled). */
     uint32_t (*millis)(void *ctx);

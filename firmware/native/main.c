@@ -105,7 +105,7 @@ int main(int argc, char **argv)
     sigaction(SIGINT, &action, NULL);
     sigaction(SIGTERM, &action, NULL);
 
-    sa_native_init(&board, (uint16_t)p_max, (uint16_t)watchdog, SA_DEFAULT_CORRUPT_LIMIT);
+    sa_native_init(&board, (uint16_t)p_max, (uint16_t)watchdog, SA_DEFAULT_CORRUPT_LIMIT, 0);
     printf("{\"pressure_port\": \"%s\"}\n", ptsname(master));
     fflush(stdout);
 

@@ -31,13 +31,24 @@ static void write_bytes(void *ctx, const uint8_t *data, size_t length)
     board->out_dropped += length - n;
 }
 
-void sa_native_init(sa_native *board, uint16_t p_max_mbar, uint16_t watchdog_ms, uint8_t corrupt_limit)
+static int read_pressure(void *ctx, uint8_t chamber, uint16_t *mbar)
+{
+    sa_native *board = ctx;
+    *mbar = board->measured[chamber] < 0 ? board->outputs[chamber] : (uint16_t)board->measured[chamber];
+    return 0;
+}
+
+void sa_native_init(sa_native *board, uint16_t p_max_mbar, uint16_t watchdog_ms, uint8_t corrupt_limit,
+                    int sensors)
 {
     sa_hal hal;
+    uint8_t ch;
     memset(board, 0, sizeof *board);
+    for (ch = 0; ch < SA_CHANNELS; ++ch)
+        board->measured[ch] = -1;
     hal.set_pressure = set_pressure;
     hal.vent = vent;
-    hal.read_pressure = NULL;
+    hal.read_pressure = sensors ? read_pressure : NULL;
     hal.millis = millis;
     hal.write = write_bytes;
     hal.ctx = board;
@@ -47,13 +58,15 @@ void sa_native_init(sa_native *board, uint16_t p_max_mbar, uint16_t watchdog_ms,
 
 /* -- the ctypes interface (softarm.emulator.native_firmware) -------------------- */
 
-sa_native *sa_lib_new(uint16_t p_max_mbar, uint16_t watchdog_ms, uint8_t corrupt_limit)
+sa_native *sa_lib_new(uint16_t p_max_mbar, uint16_t watchdog_ms, uint8_t corrupt_limit, int sensors)
 {
     sa_native *board = malloc(sizeof *board);
     if (board)
-        sa_native_init(board, p_max_mbar, watchdog_ms, corrupt_limit);
+        sa_native_init(board, p_max_mbar, watchdog_ms, corrupt_limit, sensors);
     return board;
 }
+
+void sa_lib_set_measured(sa_native *board, int chamber, int32_t mbar) { board->measured[chamber] = mbar; }
 
 void sa_lib_free(sa_native *board) { free(board); }
 

@@ -294,6 +294,21 @@ def test_watchdog_accuracy_bounds(implementation):
 
 
 @pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_a_device_with_sensors_announces_them_and_reports_them_in_every_ack(implementation):
+    # docs/pressure-protocol.md, "Measured pressures": HELLO_REPLY_SENSED (bit mask of the
+    # chambers with a sensor), then ACK_MEASURED: held setpoints, then what the sensors read.
+    reading = [(0, 0, 0)]
+    device = make(implementation, sensors=lambda now: reading[0])
+    host = Host(device)
+    assert host.send(MessageType.HELLO, 1) == [Frame(MessageType.HELLO_REPLY_SENSED, 1, (1, 3, 2500, 100, 0b111))]
+    assert host.send(MessageType.ARM) == [Frame(MessageType.ACK_MEASURED, 2, (DeviceState.ARMED, 0, 0, 0, 0, 0, 0))]
+    reading[0] = (1480, 3, 744)
+    assert host.send(MessageType.SET_PRESSURES, 1500, 0, 750, t=0.01) == [
+        Frame(MessageType.ACK_MEASURED, 3, (DeviceState.ARMED, 1500, 0, 750, 1480, 3, 744))]
+    assert host.send(MessageType.VENT, t=0.02)[0].type == MessageType.ACK_MEASURED
+
+
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
 def test_fault_hooks_corrupt_replies_and_stall(implementation):
     device = make(implementation, watchdog_timeout=0.1)
     host = Host(device)

@@ -8,6 +8,8 @@ gets their outputs. The host logs the measured pressures (columns
 than ``limits.pressure_band`` for longer than ``limits.pressure_band_time``.
 """
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -31,10 +33,14 @@ def test_measured_pressures_are_logged_and_follow_the_commanded_ones(tmp_path):
     assert np.max(p) > 0.1
 
 
-def test_a_stuck_regulator_is_a_pressure_mismatch_fault_and_vents(tmp_path):
+@pytest.mark.parametrize("board", ["python", pytest.param("native", marks=pytest.mark.skipif(
+    shutil.which("gcc") is None, reason="no C compiler"))])
+def test_a_stuck_regulator_is_a_pressure_mismatch_fault_and_vents(tmp_path, board):
+    # board: the Python reference device, or the reference firmware's C core with its
+    # read_pressure hook (the emulated sensors behind it).
     proc, summary = run_hil(tmp_path, "--controller", "observer", "--reference", "sine", "--duration", "4",
                             "--emulator-arg=--pressure-sensors", "--emulator-arg=--stuck-regulator-after=1.0",
-                            config=write_config(tmp_path, BAND))
+                            f"--emulator-arg=--pressure-firmware={board}", config=write_config(tmp_path, BAND))
     assert proc.returncode == 3 and summary["fault"] == "pressure_mismatch", proc.stderr
     assert "all chambers were vented" in proc.stderr and "chamber 1 measured" in proc.stderr
     data, meta, events = read_run(tmp_path)

@@ -91,7 +91,8 @@ def _lib() -> ctypes.CDLL:
         lib = ctypes.CDLL(str(build()))
         p, u8p, size = ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint8), ctypes.c_size_t
         lib.sa_lib_new.restype = p
-        lib.sa_lib_new.argtypes = [ctypes.c_uint16, ctypes.c_uint16, ctypes.c_uint8]
+        lib.sa_lib_new.argtypes = [ctypes.c_uint16, ctypes.c_uint16, ctypes.c_uint8, ctypes.c_int]
+        lib.sa_lib_set_measured.argtypes = [p, ctypes.c_int, ctypes.c_int32]
         lib.sa_lib_free.argtypes = [p]
         lib.sa_lib_receive.restype = size
         lib.sa_lib_receive.argtypes = [p, ctypes.c_char_p, size, ctypes.c_uint32, ctypes.c_int, u8p, size]
@@ -132,10 +133,13 @@ class NativePressureDevice:
     """The firmware core as a device state machine (times in seconds, as :class:`PressureDevice`).
 
     Parameters are those of ``PressureDevice`` (``channels`` and
-    ``protocol_version`` are fixed by the firmware: 3 and 1).
+    ``protocol_version`` are fixed by the firmware: 3 and 1). With
+    ``sensors`` (measured pressures [mbar] at a time [s]) the native port has
+    a ``read_pressure`` that returns them.
     """
 
-    def __init__(self, p_max: float = 2.5, watchdog_timeout: float = 0.1, corrupt_limit: int = 3):
+    def __init__(self, p_max: float = 2.5, watchdog_timeout: float = 0.1, corrupt_limit: int = 3,
+                 sensors=None):
         if not (0 < p_max <= 65.535):
             raise ValueError(f"p_max must be in (0, 65.535] bar, not {p_max!r}")
         if not (0.001 <= watchdog_timeout <= 65.535):
@@ -143,7 +147,9 @@ class NativePressureDevice:
         self._lib = _lib()
         self.p_max_mbar = wire.bar_to_mbar([p_max])[0]
         self.watchdog_timeout = round(watchdog_timeout * 1000) / 1000.0
-        self._board = self._lib.sa_lib_new(self.p_max_mbar, int(round(watchdog_timeout * 1000)), corrupt_limit)
+        self.sensors = sensors
+        self._board = self._lib.sa_lib_new(self.p_max_mbar, int(round(watchdog_timeout * 1000)), corrupt_limit,
+                                           int(sensors is not None))
         if not self._board:
             raise MemoryError("sa_lib_new")
         self._out = (ctypes.c_uint8 * 512)()
@@ -167,6 +173,9 @@ class NativePressureDevice:
         self._last_poll = now
         if self.faults.stalled:
             return b""
+        if self.sensors is not None:
+            for ch, mbar in enumerate(self.sensors(now)):
+                self._lib.sa_lib_set_measured(self._board, ch, min(max(int(mbar), 0), 0xFFFF))
         n = self._lib.sa_lib_receive(self._board, bytes(data), len(data), self._ms(now), int(not caller_late),
                                      self._out, len(self._out))
         return self._after(now, bytes(self._out[:n]))

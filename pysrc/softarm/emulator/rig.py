@@ -99,8 +99,6 @@ class EmulatorOptions:
         found = list(self.faults.problems())
         if self.pressure_firmware not in ("python", "native"):
             found.append(f"pressure_firmware must be 'python' or 'native', not {self.pressure_firmware!r}")
-        if self.pressure_sensors and self.pressure_firmware == "native":
-            found.append("pressure_sensors: the native firmware port has no pressure sensors")
         if not (isinstance(self.noise_rad, (int, float)) and 0 <= self.noise_rad < 1):
             found.append(f"noise_rad must be in [0, 1) rad, not {self.noise_rad!r}")
         if not (isinstance(self.physics_step, (int, float)) and 1e-5 <= self.physics_step <= 0.01):
@@ -229,16 +227,17 @@ class RigEmulator:
         if self._ports:
             raise RuntimeError("rig emulator is already open")
         limits = self.config.limits
+        sensors = None
+        if self.options.pressure_sensors:
+            self._regulators = Regulators()
+            sensors = self._regulators.measured_mbar
         if self.options.pressure_firmware == "native":
             from softarm.emulator.native_firmware import NativePressureDevice
 
             # The reference firmware's C core answers; its regulator outputs drive the physics.
-            self._pressure = NativePressureDevice(p_max=limits.p_max, watchdog_timeout=limits.watchdog_timeout)
+            self._pressure = NativePressureDevice(p_max=limits.p_max, watchdog_timeout=limits.watchdog_timeout,
+                                                  sensors=sensors)
         else:
-            sensors = None
-            if self.options.pressure_sensors:
-                self._regulators = Regulators()
-                sensors = self._regulators.measured_mbar
             self._pressure = PressureDevice(p_max=limits.p_max, watchdog_timeout=limits.watchdog_timeout,
                                             sensors=sensors)
         self._tracker = self._make_tracker()

@@ -95,7 +95,7 @@ def test_malformed_csv_lists_every_problem(tmp_path, text, problems):
     with pytest.raises(CsvReferenceError) as info:
         CsvReference(path)
     for problem in problems:
-        assert any(problem in found for found in info.value.problems), info.value.problems
+        assert any(problem in found for found in info.value.messages), info.value.messages
     assert str(path) in str(info.value)
 
 
@@ -104,7 +104,7 @@ def test_many_problems_are_all_kept_but_the_message_stays_short(tmp_path):
     with pytest.raises(CsvReferenceError) as info:
         CsvReference(path)
     assert len(info.value.problems) == 30
-    assert str(info.value).endswith("; ... and 20 more")
+    assert str(info.value).endswith("- ... and 20 more") and str(info.value).count("\n") == 11  # 10 shown
 
 
 def test_missing_csv(tmp_path):
@@ -118,7 +118,7 @@ def test_make_reference(tmp_path):
     assert step.sample(0.6) == (0.2, 0.0, 0.0)
     path = _write(tmp_path / "ref.csv", "t,q\n0,0\n1,1\n")
     assert make_reference("csv", path=path).sample(0.5).q == pytest.approx(0.5)
-    with pytest.raises(ValueError, match="unknown reference 'ramp'; valid: csv, sine, step"):
+    with pytest.raises(ValueError, match="unknown reference 'ramp'; valid: chirp, csv, cycles, multisine, sine, staircase, step"):
         make_reference("ramp")
     with pytest.raises(ValueError, match=r"takes \['amplitude', 'frequency'\], not \['period'\]"):
         make_reference("sine", period=2.0)

@@ -81,11 +81,14 @@ BAD_INPUTS = [
     (["--controller", "observer", "--reference", "sine", "--plant", "=3"], "malformed --plant pair"),
     (["--controller", "observer", "--reference", "sine", "--plant", "Q=1"], "valid parameters: A, D"),
     (["--controller", "observer", "--reference", "sine", "--plant", "A=abc"], "'A' (Real)"),
-    (["--controller", "observer", "--reference", "sine", "--duration", "-1"], "duration must be >= 0"),
-    (["--controller", "observer", "--reference", "sine", "--dt", "0"], "dt must be > 0"),
+    (["--controller", "observer", "--reference", "sine", "--duration", "-1"], "duration: must be > 0 [s], not -1"),
+    (["--controller", "observer", "--reference", "sine", "--dt", "0"], "dt: must be > 0 [s], not 0"),
+    (["--controller", "observer", "--reference", "sine", "--duration", "0.1", "--dt", "0.5"],
+     "dt: 0.5 s is longer than duration = 0.1 s"),
+    (["--controller", "observer", "--reference", "sine", "--record-every", "0"], "record_every: must be >= 1"),
     (["--controller", "observer", "--reference", "sine", "--gain", "Kc=-80"], "Kc must be finite and > 0"),
     (["--controller", "adaptive", "--reference", "sine", "--gain", "Kc=80"], "not ['Kc']"),
-    (["--controller", "observer", "--reference", "sine", "--tip-load-g", "-5"], "tip_load_g must be >= 0"),
+    (["--controller", "observer", "--reference", "sine", "--tip-load-g", "-5"], "tip_load_g: must be >= 0 [g]"),
     (["--controller", "observer", "--reference", "step", "--frequency", "2"], "sine reference only"),
     (["--controller", "observer", "--reference", "sine", "--duration", "x"], "invalid float value"),
     (["--controller", "observer", "--reference", "sine", "--fmu", "missing.fmu"], "FMU not found"),
@@ -115,9 +118,10 @@ def test_corrupt_fmu_subprocess_no_traceback(tmp_path):
 
 
 def test_plant_failure_mid_run_writes_partial_results(tmp_path):
-    # A negative, non-symmetric stiffness makes the plant blow up (see test_plant_fmu.py).
-    done = run_script("--controller", "observer", "--reference", "sine", "--plant", "k[1]=-10",
-                      "--plant", "symmetricStiffness=false",
+    # gamma > beta with z0 outside the Bouc-Wen bound makes the plant blow up
+    # (see test_plant_fmu.py).
+    done = run_script("--controller", "observer", "--reference", "sine", "--plant", "beta=0",
+                      "--plant", "gamma=100", "--plant", "z0=-0.5",
                       "--out", "r", "--json", "--no-plots", cwd=tmp_path)
     assert done.returncode == 1 and "Traceback" not in done.stderr
     summary = json.loads(done.stdout)

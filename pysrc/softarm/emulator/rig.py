@@ -36,6 +36,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, List, Optional, Sequence
 
+from softarm.errors import EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, exit_codes_epilog
 from softarm.emulator.faults import PORT_NAMES, EventLog, FaultPlan
 from softarm.emulator.pty_port import PtyPort
 
@@ -91,6 +92,8 @@ class EmulatorOptions:
     physics_step: float = 1e-3
     fmi_version: int = 2
     faults: FaultPlan = field(default_factory=FaultPlan)
+    plant: dict = field(default_factory=dict)
+    """FMU parameter overrides of the emulated arm (e.g. from an identified.toml)."""
     pressure_firmware: str = "python"
     pressure_sensors: bool = False
 
@@ -218,7 +221,7 @@ class RigEmulator:
         from softarm.plants.fmu import FmuPlant
 
         return FmuPlant(plant_fmu(self.options.fmi_version), step_size=self.options.physics_step,
-                        instance_name="rig_emulator")
+                        instance_name="rig_emulator", parameters=self.options.plant)
 
     def open(self) -> EmulatorPorts:
         """Create the devices and pseudo-terminals and start the physics at rest."""
@@ -452,7 +455,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Emulate the rig on two pseudo-terminals: the pressure controller "
                     "(pressure protocol, with its watchdog) and the NDI Aurora (40 Hz frames), "
                     "with the committed plant FMU as the physics, in real time. Serves until "
-                    "SIGINT/SIGTERM.")
+                    "SIGINT/SIGTERM.",
+        epilog=exit_codes_epilog((EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE)))
     parser.add_argument("--json", action="store_true",
                         help='first stdout line: {"pressure_port": ..., "tracker_port": ...}')
     parser.add_argument("--config", metavar="RIG_TOML",
@@ -473,6 +477,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "or the reference firmware's C core (firmware/, compiled with gcc)")
     parser.add_argument("--fmi-version", type=int, choices=(2, 3),
                         help="which committed plant FMU runs the physics (default emulator.fmi_version)")
+    parser.add_argument("--plant-file", metavar="PARAMS.toml",
+                        help="plant parameters of the emulated arm (a parameter file, "
+                             "docs/identification.md); the committed FMU's start values by default")
     parser.add_argument("--physics-step", type=float, default=1e-3, metavar="S",
                         help="FMU communication step [s] (default 0.001)")
     parser.add_argument("--realtime", action="store_true",
@@ -526,7 +533,16 @@ def options_from_args(args: argparse.Namespace, config) -> EmulatorOptions:
         seed=emu.seed if args.seed is None else args.seed,
         physics_step=args.physics_step,
         fmi_version=emu.fmi_version if args.fmi_version is None else args.fmi_version,
-        faults=plan, pressure_firmware=args.pressure_firmware, pressure_sensors=args.pressure_sensors)
+        faults=plan, plant=_plant_file(args.plant_file), pressure_firmware=args.pressure_firmware,
+        pressure_sensors=args.pressure_sensors)
+
+
+def _plant_file(path) -> dict:
+    if path is None:
+        return {}
+    from softarm.identification.params_file import load_parameter_file
+
+    return load_parameter_file(path)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

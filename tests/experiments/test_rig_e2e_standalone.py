@@ -12,7 +12,8 @@ import time
 
 import pytest
 
-from support.rig_hil_runs import env, read_run, write_config
+from softarm.emulator.faults import read_event_log
+from support.rig_hil_runs import env, write_config
 from support.rig_standalone import hil_on_ports, standalone_emulator, wait_for_rows
 
 PERIOD = 0.01
@@ -33,13 +34,14 @@ def test_stray_bytes_on_the_tracker_line_fault_cleanly_with_venting(tmp_path, ba
     # wrapper crashed the host on that reply (rc 139, no VENT): ndicapi now runs in a
     # worker process, so the host sees a tracker fault, vents and exits 3.
     config = write_config(tmp_path, f'\n[tracker]\nbackend = "{backend}"\n')
-    events = tmp_path / "emulator_events.jsonl"
+    events = tmp_path / "standalone_events.jsonl"  # outside the run folder, which the HIL script clears
+    run_dir = tmp_path / "run"
     with standalone_emulator(events, "--noise-rad=0.002") as ports:
-        proc = subprocess.Popen(hil_on_ports(ports, tmp_path, "--duration", "10", "--no-plots",
+        proc = subprocess.Popen(hil_on_ports(ports, run_dir, "--duration", "10", "--no-plots",
                                              "--config", str(config)),
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env())
         try:
-            assert wait_for_rows(tmp_path), "the HIL loop did not start"
+            assert wait_for_rows(run_dir), "the HIL loop did not start"
             fd = os.open(ports["tracker_port"], os.O_WRONLY | os.O_NOCTTY)
             try:
                 os.write(fd, b"XYZ")
@@ -54,7 +56,8 @@ def test_stray_bytes_on_the_tracker_line_fault_cleanly_with_venting(tmp_path, ba
     summary = json.loads(out.splitlines()[-1])
     assert summary["fault"] == "serial_error", summary
     assert "all chambers were vented" in err
-    data, meta, log = read_run(tmp_path)
+    meta = json.loads((run_dir / "metadata.json").read_text())
+    log = read_event_log(events)
     assert meta["plant"]["tracker_backend"] == ("NdicapiBackend" if backend == "ndicapi" else "SerialBackend")
     vent = first_vent_after(log, meta["fault"]["detected_monotonic"])
     assert vent.detail == "command" and vent.monotonic - meta["fault"]["detected_monotonic"] <= PERIOD
@@ -66,17 +69,17 @@ def test_the_documented_two_command_path_works_with_defaults(tmp_path):
     # ports, no configuration file, default noise (0.005 rad) and default rest-pose capture
     # (40 frames). It used to fault at start-up (rest_pose) with the emulator's defaults.
     for attempt in range(2):
-        events = tmp_path / "emulator_events.jsonl"
+        events = tmp_path / "standalone_events.jsonl"
         events.unlink(missing_ok=True)
         with standalone_emulator(events) as ports:
-            proc = subprocess.run(hil_on_ports(ports, tmp_path, "--duration", "4", "--no-plots"),
+            proc = subprocess.run(hil_on_ports(ports, tmp_path / "run", "--duration", "4", "--no-plots"),
                                   capture_output=True, text=True, env=env(), timeout=120)
         summary = json.loads(proc.stdout.splitlines()[-1])
         # Run once more only when the host itself was frozen (the fault message says so).
         if summary["stop_reason"] == "completed" or "host loop was late" not in summary["message"]:
             break
     assert proc.returncode == 0, (summary, proc.stderr)
-    data, meta, _ = read_run(tmp_path)
+    meta = json.loads((tmp_path / "run" / "metadata.json").read_text())
     assert summary["stop_reason"] == "completed" and summary["steps"] == 400
     stats = meta["rest_pose_stats"]
     # The noise the check measured is the emulator's default (0.005 rad per axis, 40 frames:

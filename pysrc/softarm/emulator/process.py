@@ -92,6 +92,12 @@ class EmulatorProcess:
             self.ports = EmulatorPorts(**json.loads(line))
         except (ValueError, TypeError):
             exited = self.process.poll()
+            if exited is None and ready and not line:
+                # End of its output: it is exiting; its code says whether it refused its arguments.
+                try:
+                    exited = self.process.wait(timeout=5.0)
+                except subprocess.TimeoutExpired:
+                    exited = None
             error = self._stop_and_collect()
             if exited is not None:
                 raise EmulatorError(f"the rig emulator exited with code {exited} before announcing its "

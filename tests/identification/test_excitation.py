@@ -4,7 +4,8 @@ import math
 
 import pytest
 
-from softarm.control import CONTROLLERS, OpenLoopController
+from softarm.control import CONTROLLERS
+from softarm.control.registry import names, OpenLoopController
 from softarm.control.base import Measurement
 from softarm.excitation import (ChirpReference, CyclesReference, MultisineReference, StaircaseReference,
                                 identification_excitation)
@@ -37,9 +38,9 @@ def test_amplitudes_and_durations():
 
 
 def test_open_loop_controller_is_feedforward_only(nominal):
-    # An excitation, not a tracking controller: kept out of the registry that the paper's
-    # comparisons run through.
-    assert "open-loop" not in CONTROLLERS
+    # An excitation, not a tracking controller: registered (the one registry) but marked so, and
+    # left out of what the tracking comparisons take.
+    assert CONTROLLERS["open-loop"].tracking is False and "open-loop" not in names(tracking_only=True)
     ctl = OpenLoopController(nominal, dt=0.01, gain=1.0)
     ref = (0.3, 0.2, -0.1)
     p = nominal

@@ -52,6 +52,8 @@ class ControllerEntry:
         ``{tuning: {gain: value}}`` for every name in :data:`TUNINGS`.
     units : dict
         ``{gain: unit}`` for messages and the configuration schema.
+    tracking : bool
+        False for the open-loop excitation of identification experiments.
     """
 
     name: str
@@ -60,6 +62,8 @@ class ControllerEntry:
     help: str
     tunings: Mapping[str, Mapping[str, Any]]
     units: Mapping[str, str] = field(default_factory=dict)
+    tracking: bool = True
+    """A tracking controller (the comparisons and studies of tracking take these)."""
 
     def gains(self, tuning: str = "simulation") -> Dict[str, Any]:
         """A copy of the gains of ``tuning``."""
@@ -89,9 +93,9 @@ def gain_names(cls) -> Tuple[str, ...]:
     return tuple(p for p in inspect.signature(cls.__init__).parameters if p not in ("self", "params", "dt"))
 
 
-def names() -> Tuple[str, ...]:
-    """Names of the registered controllers, in registration order."""
-    return tuple(CONTROLLERS)
+def names(tracking_only: bool = False) -> Tuple[str, ...]:
+    """Names of the registered controllers, in registration order (tracking ones only if asked)."""
+    return tuple(name for name, entry in CONTROLLERS.items() if entry.tracking or not tracking_only)
 
 
 def get(name: str) -> ControllerEntry:
@@ -145,3 +149,17 @@ register(ControllerEntry(
     tunings={"simulation": dict(F=0.00015, lam_a=7.0, Gamma="simulation"),
              "rig": dict(F=5e-5, lam_a=7.0, Gamma="experiment")},
     units={"F": "N m s/rad", "lam_a": "1/s", "Gamma": ""}))
+
+
+def _register_open_loop() -> None:
+    from softarm.control.open_loop import OpenLoopController
+
+    register(ControllerEntry(
+        name="open-loop", cls=OpenLoopController, label="open-loop excitation",
+        help="no feedback: the model's moment for an excitation signal, for identification "
+             "(on the rig: the identification experiment; in co-simulation: the reference)",
+        tunings={"simulation": {}, "rig": {"excitation": "identification"}},
+        units={"gain": "", "bias": "N m", "u_max": "N m"}, tracking=False))
+
+
+_register_open_loop()

@@ -43,8 +43,6 @@ from softarm.errors import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RIG_FAULT, EXIT_RUN_
                             exit_codes_epilog)
 
 REFERENCES = ("sine", "step")
-OPEN_LOOP = "open-loop"
-"""The identification excitation (:class:`softarm.control.open_loop.OpenLoopController`), not a tracking controller."""
 EMULATOR_PORT_PLACEHOLDER = "emulator://pending"
 """Stands in for the ports while the configuration is checked in ``--emulator`` mode."""
 
@@ -61,10 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="pyserial URL of the pressure controller (overrides ports.pressure_port)")
     parser.add_argument("--tracker-port", metavar="T",
                         help="pyserial URL of the NDI Aurora (overrides ports.tracker_port)")
-    parser.add_argument("--controller", required=True, choices=tuple(CONTROLLERS) + (OPEN_LOOP,),
-                        help="; ".join(f"{name}: {entry.help}" for name, entry in CONTROLLERS.items())
-                        + f"; {OPEN_LOOP}: the identification excitation, no feedback (the reference "
-                          "is only recorded; docs/identification.md)")
+    parser.add_argument("--controller", required=True, choices=tuple(CONTROLLERS),
+                        help="; ".join(f"{name}: {entry.help}" for name, entry in CONTROLLERS.items()))
     parser.add_argument("--reference", required=True, choices=REFERENCES,
                         help="sine: 0.5 sin(t), eq. (37); step: 0.5 rad at t = 0")
     parser.add_argument("--config", metavar="RIG_TOML", help="rig configuration (TOML)")
@@ -208,10 +204,6 @@ def build_controller(name: str, config):
     """
     from softarm.control.registry import make_controller
 
-    if name == OPEN_LOOP:
-        from softarm.control.open_loop import OpenLoopController
-
-        return OpenLoopController(dt=config.control_period, excitation="identification")
     return make_controller(name, None, dt=config.control_period, **config.controller.gains(name))
 
 

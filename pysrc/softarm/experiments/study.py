@@ -843,8 +843,9 @@ def _nominal(path: Path):
 
 
 def _gain_defaults(controller: str) -> Dict[str, Any]:
-    from softarm.control import CONTROLLERS
+    """The gains a scale factor multiplies when the study sets none: the controller class's defaults."""
+    from softarm.control.registry import gain_names, get
 
-    cls = CONTROLLERS[controller]
-    return {name: p.default for name, p in inspect.signature(cls.__init__).parameters.items()
-            if name not in ("self", "params", "dt")}
+    cls = get(controller).cls
+    params = inspect.signature(cls.__init__).parameters
+    return {name: params[name].default for name in gain_names(cls)}

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from softarm.control import CONTROLLERS
-from softarm.control.registry import names, OpenLoopController
+from softarm.control import CONTROLLERS, OpenLoopController
+from softarm.control.registry import names
 from softarm.control.base import Measurement
 from softarm.excitation import (ChirpReference, CyclesReference, MultisineReference, StaircaseReference,
                                 identification_excitation)

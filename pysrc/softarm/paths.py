@@ -1,9 +1,9 @@
-"""Where the package's files are: the committed FMUs, the Modelica library, the C runtime.
+"""Where the package's files are: the committed FMUs, the Modelica library, the C runtime, the firmware.
 
 All three are package data, found through :mod:`importlib.resources`, so an
 installed wheel finds them as a checkout does. In a checkout,
-``softarm/data/fmus`` and ``softarm/data/modelica`` are links to the
-top-level ``fmus/`` and ``modelica/`` folders (the wheel holds copies).
+``softarm/data/fmus``, ``softarm/data/modelica`` and ``softarm/data/firmware``
+are links to the top-level folders of those names (the wheel holds copies).
 ``SOFTARM_FMU_DIR`` overrides the FMU folder (for example to run freshly
 built FMUs).
 
@@ -17,12 +17,14 @@ from importlib import resources
 from pathlib import Path
 from typing import Optional
 
-__all__ = ["DATA_DIR", "LIBRARY_DIR", "MODELICA_DIR", "RUNTIME_DIR", "checkout_root", "fmu_dir", "plant_fmu"]
+__all__ = ["DATA_DIR", "FIRMWARE_DIR", "LIBRARY_DIR", "MODELICA_DIR", "RUNTIME_DIR", "checkout_root", "fmu_dir", "plant_fmu"]
 
 _PACKAGE = Path(str(resources.files("softarm")))
 DATA_DIR = _PACKAGE / "data"
 MODELICA_DIR = DATA_DIR / "modelica"
 LIBRARY_DIR = MODELICA_DIR / "SoftArm"
+FIRMWARE_DIR = DATA_DIR / "firmware"
+"""The reference pressure-controller firmware's sources (the emulator can run its C core)."""
 RUNTIME_DIR = _PACKAGE / "runtime"
 
 

@@ -36,7 +36,8 @@ def test_the_wheel_carries_its_data(wheel):
     for needed in ("softarm/data/fmus/fmi2/SoftArm_Plant.fmu", "softarm/data/fmus/fmi3/SoftArm_Plant.fmu",
                    "softarm/data/fmus/fmi2/SoftArm_Plant_ref.csv", "softarm/data/modelica/SoftArm/package.mo",
                    "softarm/data/modelica/SoftArm/Plant.mo", "softarm/runtime/model.h",
-                   "softarm/simulation/csv_writer.py"):
+                   "softarm/simulation/csv_writer.py", "softarm/data/firmware/core/softarm_protocol.c",
+                   "softarm/data/firmware/native/sa_native.c"):
         assert needed in names, needed
     entry_points = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith("entry_points.txt"))).decode()
     for command in ("softarm-cosimulate", "softarm-compare", "softarm-paper", "softarm-hil", "softarm-emulator",

@@ -26,14 +26,15 @@ import threading
 from pathlib import Path
 from typing import List, Optional, Tuple
 
+from softarm import paths
 from softarm.emulator.pressure_device import DeviceFaults, VentEvent
 from softarm.rig.protocols import pressure as wire
 from softarm.rig.protocols.pressure import DeviceState, VentReason
 
 __all__ = ["FIRMWARE_DIR", "FirmwareBuildError", "NativePressureDevice", "build", "build_executable"]
 
-FIRMWARE_DIR = Path(__file__).resolve().parents[3] / "firmware"
-"""The firmware sources in this checkout."""
+FIRMWARE_DIR = paths.FIRMWARE_DIR
+"""The firmware sources (package data: the checkout's ``firmware/``, or the installed copy)."""
 _CORE = ("core/softarm_protocol.c", "native/sa_native.c")
 _HEADERS = ("core/softarm_protocol.h", "native/sa_native.h")
 _CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror")
@@ -54,7 +55,7 @@ def _cache_dir(sources) -> Path:
 
 def _compile(target: str, sources, extra=()) -> Path:
     if not FIRMWARE_DIR.is_dir():
-        raise FirmwareBuildError(f"no firmware sources at {FIRMWARE_DIR}: the native firmware needs a checkout")
+        raise FirmwareBuildError(f"no firmware sources at {FIRMWARE_DIR}: reinstall the package")
     compiler = os.environ.get("CC", "gcc")
     if shutil.which(compiler) is None:
         raise FirmwareBuildError(f"no C compiler {compiler!r} (set CC or install gcc)")

@@ -68,7 +68,9 @@ def test_each_bad_setting_has_its_own_message_and_nothing_is_opened(monkeypatch)
     problems = settings.problems()
     fields = [p.split(":")[0] for p in problems]
     assert fields == ["port", "baud", "backend", "port_handle", "rom_path", "reply", "frame_rate",
-                      "reply_timeout", "reset_timeout", "poll_period", "max_bad_replies"]
+                      "poll_period", "reply_timeout", "reset_timeout", "max_bad_replies"]
+    # The same rule as the configuration's ports.tracker_baud (the rates NDI COMM can set).
+    assert "must be one of 9600, 14400, 19200, 38400, 57600, 115200, 921600, 1228739" in problems[1]
     with pytest.raises(ValueError) as err:
         AuroraTracker(settings)
     assert all(p in str(err.value) for p in problems)
@@ -82,6 +84,29 @@ def test_each_bad_setting_has_its_own_message_and_nothing_is_opened(monkeypatch)
 def test_auto_backend():
     assert TrackerSettings(port="socket://h:1").resolved_backend() == "pyserial"
     assert TrackerSettings(port="/dev/ttyUSB0", backend="pyserial").resolved_backend() == "pyserial"
+    # Not ndicapi, even where it is installed: its C parser crashes on some replies.
+    assert TrackerSettings(port="/dev/ttyUSB0").resolved_backend() == "pyserial"
+    assert TrackerSettings(port="/dev/ttyUSB0", backend="ndicapi").resolved_backend() == "ndicapi"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ndicapy") is None, reason="ndicapi not installed")
+def test_ndicapi_runs_outside_the_host_process_and_its_crash_is_a_tracker_error(server):
+    import os
+    import signal
+
+    tracker = AuroraTracker(TrackerSettings(port=server.name, backend="ndicapi"))
+    tracker.connect()
+    try:
+        tracker.start()
+        worker = tracker._backend._worker._process  # ndicapi runs in this child, not in the host
+        assert worker.pid != os.getpid() and worker.poll() is None
+        os.kill(worker.pid, signal.SIGSEGV)  # what ndicapi did on a garbled BX reply
+        error = read_error(tracker)
+        assert error is not None and error.kind == "crashed"
+        assert "SIGSEGV" in str(error) and "pyserial" in str(error)
+    finally:
+        tracker.close()
+        tracker.close()
 
 
 def test_from_rig_config():

@@ -36,7 +36,7 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import List, Optional, Sequence
+from typing import Callable, List, Optional, Sequence
 
 from softarm.control.registry import CONTROLLERS
 from softarm.errors import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RIG_FAULT, EXIT_RUN_FAILED, EXIT_USAGE,
@@ -125,11 +125,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         config = load_config(args.config, config_overrides(args))
         controller, reference = build_controller(args.controller, config), build_reference(args.reference)
+        problems = setup_problems(args, config)
     except ConfigError as exc:
         print(f"hil_experiment: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except ValueError as exc:
         print(f"hil_experiment: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:  # --config names a directory, an unreadable file...
+        print(f"hil_experiment: error: cannot read --config {args.config!r}: "
+              f"{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
+    if problems:
+        for problem in problems:
+            print(f"hil_experiment: error: {problem}", file=sys.stderr)
         return EXIT_USAGE
 
     if args.realtime:
@@ -141,14 +150,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                   file=sys.stderr)
     from softarm.emulator.process import EmulatorError
 
+    def announce(message: str) -> None:
+        # The fault and whether the chambers were vented, before the results are saved
+        # and plotted (which takes seconds): the operator reads it first.
+        print(f"hil_experiment: {message}", file=sys.stderr, flush=True)
+
     try:
         outcome = run_experiment(config, controller, reference, duration=args.duration,
                                  out_dir=Path(args.out), emulator=args.emulator,
                                  emulator_args=args.emulator_arg, plots=not args.no_plots,
-                                 reference_name=args.reference, config_path=args.config)
+                                 reference_name=args.reference, config_path=args.config,
+                                 announce=announce)
     except EmulatorError as exc:
         print(f"hil_experiment: error: {exc}; no chamber was pressurised", file=sys.stderr)
-        return EXIT_RIG_FAULT
+        return EXIT_USAGE if exc.usage else EXIT_RIG_FAULT
     except ValueError as exc:  # adapter settings refused before any port was opened
         print(f"hil_experiment: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -158,9 +173,18 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(json.dumps(_finite_or_none(summary), allow_nan=False), flush=True)
     else:
         print(outcome.text_report(), flush=True)
-    if outcome.exit_code != EXIT_OK:
-        print(f"hil_experiment: {outcome.fault_message}", file=sys.stderr, flush=True)
     return outcome.exit_code
+
+
+def setup_problems(args: argparse.Namespace, config) -> List[str]:
+    """Problems with the ports or the emulator arguments, found without opening anything."""
+    if args.emulator:
+        from softarm.emulator.process import emulator_arg_problems
+
+        return emulator_arg_problems(args.emulator_arg, config)
+    from softarm.rig.ports import port_problems
+
+    return [str(p) for p in port_problems(config.ports.pressure_port, config.ports.tracker_port)]
 
 
 def _finite_or_none(value):
@@ -289,36 +313,31 @@ EMULATOR_ACK_TIMEOUT = 0.05
 """Least ``limits.ack_timeout`` used against the emulator [s] (see :func:`emulated_config`)."""
 
 
-def emulated_config(config, ports, noise_rad: float):
-    """``config`` with the emulator's ports and two tolerances that fit an emulated rig.
+def emulated_config(config, ports):
+    """``config`` with the emulator's ports and a tolerance that fits an emulated rig.
 
-    - The rest pose is captured from frames whose orientation noise is
-      ``noise_rad`` per axis; their largest deviation from the mean is about
-      4-5 times that over 40 frames, so ``calibration.rest_pose_max_spread``
-      is raised to ``6 * noise_rad`` when it is below (the emulated arm does
-      hang still).
-    - The emulator is a Python process on a general-purpose kernel: on the
-      development machine (a shared virtual machine, kernel not preemptible)
-      it was seen to stop answering for up to 35 ms even under
-      ``SCHED_FIFO``, where the rig's micro-controller answers within a
-      millisecond. ``limits.ack_timeout`` is raised to
-      :data:`EMULATOR_ACK_TIMEOUT` (still below the 0.1 s watchdog) so that
-      such a pause is not reported as a missing acknowledgement.
+    The emulator is a Python process on a general-purpose kernel: on the
+    development machine (a shared virtual machine, kernel not preemptible)
+    it was seen to stop answering for up to 35 ms even under ``SCHED_FIFO``,
+    where the rig's micro-controller answers within a millisecond.
+    ``limits.ack_timeout`` is raised to :data:`EMULATOR_ACK_TIMEOUT` (still
+    below the 0.1 s watchdog) so that such a pause is not reported as a
+    missing acknowledgement. (The rest-pose check needs no relaxing: it
+    measures the tracker noise from the frames themselves.)
     """
-    cal, lim = config.calibration, config.limits
-    spread = max(cal.rest_pose_max_spread, min(0.5, 6.0 * noise_rad))
+    lim = config.limits
     ack_timeout = max(lim.ack_timeout, min(EMULATOR_ACK_TIMEOUT, 0.5 * lim.watchdog_timeout))
     return dataclasses.replace(
         config,
         ports=dataclasses.replace(config.ports, pressure_port=ports.pressure_port,
                                   tracker_port=ports.tracker_port),
-        calibration=dataclasses.replace(cal, rest_pose_max_spread=spread),
         limits=dataclasses.replace(lim, ack_timeout=ack_timeout))
 
 
 def run_experiment(config, controller, reference, *, duration: float, out_dir: Path,
                    emulator: bool = False, emulator_args: Sequence[str] = (), plots: bool = True,
-                   reference_name: str = "", config_path: Optional[str] = None) -> HilOutcome:
+                   reference_name: str = "", config_path: Optional[str] = None,
+                   announce: Optional[Callable[[str], None]] = None) -> HilOutcome:
     """Run one HIL experiment and write its result folder.
 
     Parameters
@@ -342,6 +361,10 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
         Extra command-line arguments for the emulator (noise, faults).
     plots : bool
         Write the plots.
+    announce : callable, optional
+        Called with the fault message (fault, venting, what to check) as soon
+        as a run that did not complete has stopped and vented, before
+        anything is saved.
 
     Returns
     -------
@@ -349,13 +372,16 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
     """
     from softarm.emulator.process import EmulatorProcess
     from softarm.experiments import runner
+    from softarm.experiments.output import prepare_output
     from softarm.rig.plant import RigPlant
     from softarm.rig.realtime import current_policy, frozen_heap
     from softarm.rig.safety import SignalGuard
     from softarm.simulation.live_recorder import LiveRecorder
     from softarm.simulation.recorder import BASE_COLUMNS
 
-    out_dir = runner.prepare_output(out_dir)
+    # An emulator started separately may already be writing its event log here: only a run
+    # that starts its own emulator replaces that log.
+    out_dir = prepare_output(out_dir, also=("emulator_events.jsonl",) if emulator else ())
     extra = {"out_dir": str(out_dir), "rig_config": config.to_dict(), "reference_name": reference_name,
              "mode": "emulator" if emulator else "rig", "scheduling_policy": current_policy()}
     with SignalGuard() as guard:
@@ -368,7 +394,7 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
                     args += ["--config", str(config_path)]
                 process = EmulatorProcess(args)
                 ports = process.start()
-                config = emulated_config(config, ports, process.noise_rad(config))
+                config = emulated_config(config, ports)
                 extra.update(emulator={"ports": ports.as_dict(), "args": args,
                                        "events": events.name},
                              rig_config=config.to_dict())
@@ -376,13 +402,16 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
             recorder = LiveRecorder(BASE_COLUMNS + plant.extra_columns, stream_path=out_dir / "live.csv")
 
             def after(result) -> dict:
+                if announce is not None and exit_code_of(result) != EXIT_OK:
+                    # The operator reads the fault and whether the arm is safe first, then we save.
+                    announce(HilOutcome(result, {}, {}, {}, exit_code_of(result)).fault_message)
                 if process is not None and not result.completed:
                     # The emulated rig outlives the host, as the real one does: give its
                     # watchdog the time to act (and log it) when the host could not vent.
                     time.sleep(config.limits.watchdog_timeout + 2 * config.control_period)
                 return {"pacing": plant.pacing_stats().as_dict() if plant.pacer.started else {},
-                        "rest_pose": plant.rest_pose, "pressure_ack_waits": plant.link.wait_stats(),
-                        "exit_code": exit_code_of(result),
+                        "rest_pose": plant.rest_pose, "rest_pose_stats": plant.rest_pose_stats,
+                        "pressure_ack_waits": plant.link.wait_stats(), "exit_code": exit_code_of(result),
                         "plant": {"class": "softarm.rig.plant.RigPlant", "step_size": plant.step_size,
                                   "extra_columns": list(plant.extra_columns),
                                   "tracker_backend": getattr(plant.tracker, "backend_name", ""),

@@ -20,6 +20,7 @@ import copy
 import dataclasses
 import difflib
 import math
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
@@ -27,7 +28,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 from softarm.control.registry import CONTROLLERS
 from softarm.errors import Problem, ProblemsError
 from softarm.rig.protocols.ndi import BAUD_CODES
-from softarm.schema import check_section, setting
+from softarm.schema import check_section, check_value, setting, setting_of
 from softarm.tomlcompat import tomllib
 
 P_MAX_HARDWARE = 2.5
@@ -83,7 +84,11 @@ class CalibrationConfig:
     rest_pose_samples: int = setting(40, ge=1, le=10_000)
     """Tracker frames averaged to capture the rest pose at start-up."""
     rest_pose_max_spread: float = setting(0.02, unit="rad", gt=0.0, le=0.5)
-    """Largest angular spread of those frames accepted as 'at rest' [rad]."""
+    """Largest deviation of a frame from their mean accepted as 'at rest', beyond six
+    times the tracker noise measured from those frames [rad]."""
+    rest_pose_max_drift: float = setting(0.005, unit="rad", ge=0.0, le=0.5)
+    """Largest change of the mean orientation between the first and the second half of
+    those frames, beyond six times what the measured noise alone gives [rad]."""
 
 
 @dataclass(frozen=True)
@@ -108,6 +113,11 @@ class LimitsConfig:
     ack_timeout: float = setting(0.02, unit="s", gt=0.0, le=1.0)
     """How long the host waits for the device's acknowledgement [s]; with
     ``ports.pressure_ack_mode = "sync"`` it must be below the control period."""
+    pressure_band: float = setting(0.2, unit="bar", gt=0.0, le=P_MAX_HARDWARE)
+    """Devices with pressure sensors: largest accepted difference between a chamber's
+    measured and commanded pressure [bar] ..."""
+    pressure_band_time: float = setting(0.25, unit="s", ge=0.0, le=10.0)
+    """... for longer than this [s] it is a fault (a stuck regulator, a leak)."""
 
 
 @dataclass(frozen=True)
@@ -186,8 +196,11 @@ class ControllerConfig:
 class EmulatorConfig:
     """Rig emulator options (ignored on the real rig)."""
 
-    noise_rad: float = setting(0.035, unit="rad", ge=0.0, le=1.0)
-    """Standard deviation of the emulated tracker angle noise [rad]."""
+    noise_rad: float = setting(0.005, unit="rad", ge=0.0, le=1.0)
+    """Standard deviation of the emulated tracker orientation noise per axis [rad]: the
+    Aurora's specified orientation accuracy (a fraction of a degree RMS, about 0.005 rad;
+    its frame-to-frame jitter is lower still). The paper's 0.035 rad is the pessimistic
+    case (``rig_emulator.py --paper-noise``)."""
     seed: int = setting(0, ge=0)
     """Random seed of that noise."""
     fmi_version: int = setting(2, ge=2, le=3)
@@ -266,11 +279,7 @@ def _check_consistency(v: Dict[str, Dict[str, Any]]) -> List[Problem]:
     if lim["angle_min"] is not None and lim["angle_max"] is not None and lim["angle_min"] >= lim["angle_max"]:
         add("limits.angle_max", f"must be above limits.angle_min ({_fmt(lim['angle_min'])} rad), "
                                   f"not {_fmt(lim['angle_max'])}")
-    if lim["p_max"] is not None and cal["offsets"] is not None:
-        for i, offset in enumerate(cal["offsets"]):
-            if offset >= lim["p_max"]:
-                add(f"calibration.offsets[{i}]", f"{_fmt(offset)} bar leaves no pressure range below "
-                                                   f"limits.p_max = {_fmt(lim['p_max'])} bar")
+    found += offset_problems(cal["offsets"], lim["p_max"])
     if lim["heartbeat_period"] is not None and lim["watchdog_timeout"] is not None \
             and lim["heartbeat_period"] > 0.5 * lim["watchdog_timeout"]:
         add("limits.heartbeat_period", f"{_fmt(lim['heartbeat_period'])} s is more than half of "
@@ -293,15 +302,45 @@ def _check_consistency(v: Dict[str, Dict[str, Any]]) -> List[Problem]:
         if rates["tracker_hz"] is not None and rates["tracker_hz"] > rates["control_hz"]:
             add("rates.tracker_hz", f"{_fmt(rates['tracker_hz'])} Hz is faster than rates.control_hz "
                                       f"({_fmt(rates['control_hz'])} Hz); frames would be dropped")
-    angles = cal["chamber_angles_deg"]
-    if angles is not None:
-        ux = sum(math.cos(math.radians(a)) for a in angles)
-        uy = sum(math.sin(math.radians(a)) for a in angles)
-        if math.hypot(ux, uy) > 1e-6:
-            add("calibration.chamber_angles_deg", f"{list(angles)} do not balance (their unit vectors "
-                                                    "must sum to zero, e.g. [0, 120, 240]): equal pressure "
-                                                    "on all chambers would bend the arm")
+    found += balance_problems(cal["chamber_angles_deg"])
     return found
+
+
+def offset_problems(offsets, p_max) -> List[Problem]:
+    """Each chamber's dead-band offset must leave a pressure range below ``p_max``."""
+    if offsets is None or p_max is None:
+        return []
+    return [Problem(f"calibration.offsets[{i}]", f"{_fmt(offset)} bar leaves no pressure range below "
+                                                 f"limits.p_max = {_fmt(p_max)} bar")
+            for i, offset in enumerate(offsets) if offset >= p_max]
+
+
+def balance_problems(angles) -> List[Problem]:
+    """The chambers' unit vectors must sum to zero, so equal pressures bend nothing."""
+    if angles is None:
+        return []
+    ux = sum(math.cos(math.radians(a)) for a in angles)
+    uy = sum(math.sin(math.radians(a)) for a in angles)
+    if math.hypot(ux, uy) <= 1e-6:
+        return []
+    return [Problem("calibration.chamber_angles_deg", f"{list(angles)} do not balance (their unit vectors "
+                                                      "must sum to zero, e.g. [0, 120, 240]): equal pressure "
+                                                      "on all chambers would bend the arm")]
+
+
+def check_values(values: Mapping[str, Any]) -> List[Problem]:
+    """``{"limits.p_max": 2.0, ...}`` checked against the declared keys, one problem per bad value.
+
+    For adapters built without a whole configuration (library use, tests):
+    they accept exactly what the configuration would.
+    """
+    problems: List[Problem] = []
+    for dotted, value in values.items():
+        section, _, key = dotted.partition(".")
+        cls = _SECTIONS[section]
+        f = next(f for f in dataclasses.fields(cls) if f.name == key)
+        check_value(dotted, value, typing.get_type_hints(cls)[key], setting_of(f), problems)
+    return problems
 
 
 def validate_config(data: Mapping[str, Any]) -> List[ConfigProblem]:

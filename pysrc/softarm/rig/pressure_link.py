@@ -24,11 +24,16 @@ import numpy as np
 import serial
 
 from softarm.rig.protocols import pressure as wire
-from .config import P_MAX_HARDWARE, RigConfig
+from softarm.errors import Problem, ProblemsError
+from softarm.rig.config import RigConfig, check_values
 from softarm.rig.protocols.pressure import DeviceState, ErrorCode, Frame, MessageType, VentReason
 
 _HINT_WIRE = ("check the cable, the port name, that the baud rate matches the firmware's, "
               "and that nothing else has the port open")
+
+
+MAX_READ = 4096
+"""Most bytes taken from the port in one read pass (about 300 ACKs)."""
 
 
 class PressureLinkError(RuntimeError):
@@ -59,6 +64,8 @@ class DeviceInfo:
     """Device's own setpoint limit [bar]."""
     watchdog_timeout: float
     """Device's watchdog timeout [s]."""
+    sensors: int = 0
+    """Bit mask of the chambers with a pressure sensor (bit 0: chamber 1); 0 without sensors."""
 
 
 @dataclass(frozen=True)
@@ -68,6 +75,8 @@ class Ack:
     seq: int
     state: DeviceState
     pressures: Tuple[float, float, float]
+    measured: Optional[Tuple[float, float, float]] = None
+    """Measured chamber pressures [bar] (devices with sensors), else None."""
 
 
 class PressureLink:
@@ -93,6 +102,10 @@ class PressureLink:
         older than ``ack_timeout`` is a fault (after a brief last wait).
     connect_timeout
         Longest wait for the HELLO reply [s].
+    watchdog_limit
+        Longest device watchdog accepted [s] (``limits.watchdog_timeout``): the
+        handshake refuses a device that would take longer to vent on its own
+        than the host's messages promise.
     serial_for_url
         Port factory (``serial.serial_for_url``); replaceable for tests.
 
@@ -104,22 +117,15 @@ class PressureLink:
 
     def __init__(self, port: str, baud: int = 115200, *, p_max: float = 2.0, ack_timeout: float = 0.02,
                  heartbeat_period: float = 0.02, ack_mode: str = "pipelined", connect_timeout: float = 1.0,
-                 serial_for_url: Optional[Callable[..., serial.SerialBase]] = None):
-        problems = []
-        if not isinstance(port, str) or not port.strip():
-            problems.append(f"port must be a pyserial URL such as /dev/ttyACM0, not {port!r}")
-        if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
-            problems.append(f"baud must be a positive integer, not {baud!r}")
-        if not (isinstance(p_max, (int, float)) and 0 < p_max <= P_MAX_HARDWARE):
-            problems.append(f"p_max must be in (0, {P_MAX_HARDWARE}] bar, not {p_max!r}")
-        for name, value in (("ack_timeout", ack_timeout), ("heartbeat_period", heartbeat_period),
-                            ("connect_timeout", connect_timeout)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                problems.append(f"{name} must be a positive number of seconds, not {value!r}")
-        if ack_mode not in ("sync", "pipelined"):
-            problems.append(f"ack_mode must be 'sync' or 'pipelined', not {ack_mode!r}")
+                 watchdog_limit: float = 0.1, serial_for_url: Optional[Callable[..., serial.SerialBase]] = None):
+        # The configuration's own rules (softarm.rig.config): the link accepts what it does.
+        problems = check_values({"ports.pressure_port": port, "ports.pressure_baud": baud, "limits.p_max": p_max,
+                                 "limits.ack_timeout": ack_timeout, "limits.heartbeat_period": heartbeat_period,
+                                 "limits.watchdog_timeout": watchdog_limit, "ports.pressure_ack_mode": ack_mode})
+        if not (isinstance(connect_timeout, (int, float)) and math.isfinite(connect_timeout) and connect_timeout > 0):
+            problems.append(Problem("connect_timeout", f"must be a positive number of seconds, not {connect_timeout!r}"))
         if problems:
-            raise ValueError("pressure link settings: " + "; ".join(problems))
+            raise ProblemsError(problems, "pressure link settings")
         self.port_url = port
         self.baud = baud
         self.p_max = float(p_max)
@@ -127,6 +133,7 @@ class PressureLink:
         self.heartbeat_period = float(heartbeat_period)
         self.ack_mode = ack_mode
         self.connect_timeout = float(connect_timeout)
+        self.watchdog_limit = float(watchdog_limit)
         self._factory = serial_for_url or serial.serial_for_url
         self._port: Optional[serial.SerialBase] = None
         self._decoder = wire.FrameDecoder()
@@ -148,7 +155,8 @@ class PressureLink:
         settings = dict(port=config.ports.pressure_port, baud=config.ports.pressure_baud,
                         p_max=config.limits.p_max, ack_timeout=config.limits.ack_timeout,
                         heartbeat_period=config.limits.heartbeat_period,
-                        ack_mode=config.ports.pressure_ack_mode)
+                        ack_mode=config.ports.pressure_ack_mode,
+                        watchdog_limit=config.limits.watchdog_timeout)
         settings.update(kwargs)
         return cls(**settings)
 
@@ -193,12 +201,13 @@ class PressureLink:
         # A lone delimiter ends whatever partial frame the device may hold.
         self._write(bytes((wire.DELIMITER,)))
         seq = self._send(MessageType.HELLO, wire.PROTOCOL_VERSION)
-        reply = self._await(seq, self.connect_timeout, MessageType.HELLO_REPLY,
+        reply = self._await(seq, self.connect_timeout, (MessageType.HELLO_REPLY, MessageType.HELLO_REPLY_SENSED),
                             "no HELLO reply within {timeout:g} s from {port!r}: " + _HINT_WIRE
                             + ", and that the firmware implements the SoftArm pressure protocol",
                             handshake=True)
-        version, channels, p_max_mbar, watchdog_ms = reply.fields
-        info = DeviceInfo(version, channels, p_max_mbar / 1000.0, watchdog_ms / 1000.0)
+        version, channels, p_max_mbar, watchdog_ms, *sensors = reply.fields
+        info = DeviceInfo(version, channels, p_max_mbar / 1000.0, watchdog_ms / 1000.0,
+                          sensors[0] if sensors else 0)
         problems = []
         if version != wire.PROTOCOL_VERSION:
             problems.append(f"device speaks protocol version {version}, this host {wire.PROTOCOL_VERSION}: "
@@ -210,6 +219,10 @@ class PressureLink:
         if info.watchdog_timeout <= self.heartbeat_period:
             problems.append(f"device watchdog {info.watchdog_timeout:g} s is not longer than the heartbeat "
                             f"period {self.heartbeat_period:g} s: lower limits.heartbeat_period")
+        if info.watchdog_timeout > self.watchdog_limit + 0.5e-3:  # the wire carries whole ms
+            problems.append(f"device watchdog {info.watchdog_timeout:g} s is longer than "
+                            f"limits.watchdog_timeout {self.watchdog_limit:g} s: the device would vent that late "
+                            "if the host stopped; set the firmware's watchdog to at most the limit")
         if problems:
             self._fail("; ".join(problems), "handshake")
         self.device = info
@@ -359,8 +372,17 @@ class PressureLink:
         return seq
 
     def _read_frames(self, tolerate_corrupt: bool = False) -> None:
+        """Read what has arrived (waiting at most the port's timeout for a first byte) and decode it."""
         try:
             data = self._port.read(max(1, self._port.in_waiting))
+            # Then everything else already buffered: in_waiting is a count on a serial
+            # port but only 0 or 1 ("something") on pyserial's socket://, so read until
+            # it says nothing is left (bounded, so a flooding device cannot hold the loop).
+            while data and len(data) < MAX_READ:
+                more = self._port.in_waiting
+                if not more:
+                    break
+                data += self._port.read(more)
         except (serial.SerialException, OSError) as exc:
             self._fail(f"read failed ({exc}): the port vanished? " + _HINT_WIRE, "vanished")
         frames, outcomes = self._decoder.feed_with_errors(data)
@@ -369,7 +391,7 @@ class PressureLink:
             self._fail(f"corrupt frame from the device ({bad[0]}): " + _HINT_WIRE, "corrupt")
         self._frames.extend(frames)
 
-    def _await(self, seq: int, timeout: float, expected: MessageType, timeout_message: str,
+    def _await(self, seq: int, timeout: float, expected, timeout_message: str,
                handshake: bool = False) -> Frame:
         """The reply to request ``seq``; any other frame is a protocol error.
 
@@ -378,14 +400,15 @@ class PressureLink:
         session begins with the reply to this HELLO.
         """
         deadline = time.monotonic() + timeout
+        accepted = expected if isinstance(expected, tuple) else (expected,)
         while True:
             while self._frames:
                 frame = self._frames.pop(0)
-                if handshake and frame.type >= 0x80 and (frame.type, frame.seq) != (expected, seq):
+                if handshake and frame.type >= 0x80 and (frame.type not in accepted or frame.seq != seq):
                     continue
                 self._check_unexpected(frame, seq)
-                if frame.type != expected:
-                    self._fail(f"expected {expected.name} for request {seq}, got {frame.type.name}: "
+                if frame.type not in accepted:
+                    self._fail(f"expected {accepted[0].name} for request {seq}, got {frame.type.name}: "
                                "is another program writing to the port, or is it a loopback?")
                 return frame
             if time.monotonic() >= deadline:
@@ -409,7 +432,7 @@ class PressureLink:
                        "a lost or duplicated frame; " + _HINT_WIRE)
 
     def _await_ack(self, seq: int) -> Ack:
-        frame = self._await(seq, self.ack_timeout, MessageType.ACK,
+        frame = self._await(seq, self.ack_timeout, wire.ACK_TYPES,
                             "no ACK within {timeout:g} s for request " + str(seq)
                             + " from {port!r}: the device stalled or the link is too slow; " + _HINT_WIRE
                             + " (and lower the USB adapter's latency timer)")
@@ -421,7 +444,12 @@ class PressureLink:
             device_state = DeviceState(state)
         except ValueError:
             self._fail(f"ACK reports unknown device state {state}: check the firmware version")
-        self.last_ack = Ack(frame.seq, device_state, wire.mbar_to_bar(mbar))
+        sensing = bool(self.device and self.device.sensors)
+        if (frame.type == MessageType.ACK_MEASURED) != sensing and self.device is not None:
+            self._fail(f"device sent {frame.type.name} although its HELLO reply "
+                       + ("announced" if sensing else "did not announce") + " pressure sensors: check the firmware")
+        measured = wire.mbar_to_bar(mbar[3:]) if frame.type == MessageType.ACK_MEASURED else None
+        self.last_ack = Ack(frame.seq, device_state, wire.mbar_to_bar(mbar[:3]), measured)
         return self.last_ack
 
     def _check_set_ack(self, ack: Ack, mbar: Tuple[int, ...]) -> None:
@@ -463,7 +491,7 @@ class PressureLink:
                 continue
             frame = self._frames.pop(0)
             self._check_unexpected(frame, seq)
-            if frame.type != MessageType.ACK:
+            if frame.type not in wire.ACK_TYPES:
                 self._fail(f"expected ACK for request {seq}, got {frame.type.name}: "
                            "is another program writing to the port?")
             self._outstanding.popleft()

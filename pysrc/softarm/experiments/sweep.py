@@ -369,16 +369,29 @@ def _run_on_dask(client, shipment: FmuShipment, pending: List[RunSpec], keep_tim
     return lost
 
 
+WORKER_MALLOC_TRIM_THRESHOLD = 64 * 1024 * 1024
+"""``MALLOC_TRIM_THRESHOLD_`` of the embedded cluster's worker processes [bytes].
+
+Dask's nanny sets 65536 (memory back to the OS early); the loop allocates a
+tuple per recorded step, and with that setting a run took about 16 % longer
+(5 s runs: 75 ms against 65 ms in one process, measured twice). 64 MiB is
+glibc's own dynamic upper bound. Set it for remote workers the same way
+(docs/sweeps.md)."""
+
+
 def _local_client(workers: Optional[int]):
     import logging
 
+    import dask
     from distributed import Client, LocalCluster
 
     n = workers or os.cpu_count() or 1
     # A free port for the scheduler's HTTP server (the dashboard when bokeh
     # is installed): the default 8787 may be taken by another cluster.
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_":
+                          WORKER_MALLOC_TRIM_THRESHOLD}):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     return cluster, Client(cluster)
 
 

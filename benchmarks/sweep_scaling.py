@@ -181,8 +181,21 @@ Delta = {{scales = ["plant.A", "plant.beta", "plant.gamma"], dist = "uniform", l
 """
 
 
+def _local_cluster(n: int):
+    """A local cluster as scripts/sweep.py starts it (workers' MALLOC_TRIM_THRESHOLD_ included)."""
+    import dask
+    from distributed import LocalCluster
+
+    from softarm.experiments.sweep import WORKER_MALLOC_TRIM_THRESHOLD
+
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_":
+                          WORKER_MALLOC_TRIM_THRESHOLD}):
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                            dashboard_address="127.0.0.1:0")
+
+
 def throughput(runs: int, duration: float, remote: bool) -> dict:
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     from softarm.experiments.study import parse_study
     from softarm.experiments.sweep import run_study
@@ -193,8 +206,7 @@ def throughput(runs: int, duration: float, remote: bool) -> dict:
     out["serial_runs_per_s"] = table.executed / table.running_time_s
     reference = [(r["run"], r["rmse"]) for r in table.rows]
     for n in (1, 2):
-        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-                Client(cluster) as client:
+        with _local_cluster(n) as cluster, Client(cluster) as client:
             client.wait_for_workers(n)
             table = run_study(study, client=client, plots=False)
         assert [(r["run"], r["rmse"]) for r in table.rows] == reference, "rows differ from serial"
@@ -208,10 +220,15 @@ def throughput(runs: int, duration: float, remote: bool) -> dict:
 def remote_throughput(study, reference) -> float:
     from distributed import Client
 
-    from softarm.experiments.sweep import run_study
+    from softarm.experiments.sweep import WORKER_MALLOC_TRIM_THRESHOLD, run_study
 
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO / "pysrc"), os.environ.get("PYTHONPATH", "")]))
     with tempfile.TemporaryDirectory() as folder:
+        # The workers' Dask configuration, as docs/sweeps.md recommends.
+        config = Path(folder) / "dask.yaml"
+        config.write_text("distributed:\n  nanny:\n    pre-spawn-environ:\n"
+                          f"      MALLOC_TRIM_THRESHOLD_: {WORKER_MALLOC_TRIM_THRESHOLD}\n")
+        env = dict(os.environ, DASK_CONFIG=str(config),
+                   PYTHONPATH=os.pathsep.join([str(REPO / "pysrc"), os.environ.get("PYTHONPATH", "")]))
         sched_file = Path(folder) / "scheduler.json"
         procs = [subprocess.Popen(["dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                                    "--scheduler-file", str(sched_file)], env=env, stdout=subprocess.DEVNULL,
@@ -237,15 +254,14 @@ def remote_throughput(study, reference) -> float:
 
 
 def montecarlo(workers: int) -> dict:
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     from softarm.experiments.study import load_study
     from softarm.experiments.sweep import run_study
 
     study = load_study(REPO / "examples" / "studies" / "figure5_montecarlo.toml")
     start = time.perf_counter()
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
+    with _local_cluster(workers) as cluster, Client(cluster) as client:
         with tempfile.TemporaryDirectory() as folder:
             table = run_study(study, client=client, out_dir=Path(folder) / "mc", plots=False)
             summary = table.summary()

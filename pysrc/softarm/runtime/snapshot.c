@@ -234,7 +234,6 @@ static int check_values(Instance *inst, int32_t stop_time_defined, const double 
     return problems;
 }
 
-
 RtStatus snapshot_deserialize(Instance *inst, const unsigned char *bytes, size_t size,
                               Snapshot **snapshot) {
     const ModelInfo *m = inst->model;
@@ -308,7 +307,10 @@ RtStatus snapshot_deserialize(Instance *inst, const unsigned char *bytes, size_t
         goto failed;
     }
     if (!s) s = allocate(inst);
-    if (!s) return rt_error(inst, "DeserializeFMUState: out of memory");
+    if (!s) {
+        inst->alloc.free(values);
+        return rt_error(inst, "DeserializeFMUState: out of memory");
+    }
     s->interface = ints[0];
     s->mode = ints[1];
     s->x_from_parameters = ints[2];

@@ -208,3 +208,53 @@ def test_unit_strings(unit, expected):
 def test_bad_unit_strings(unit):
     with pytest.raises(UnitError):
         base_units(unit)
+
+
+LIMITED = """model Limited "min, max and displayUnit of the declarations"
+  parameter Real a(unit = "1", min = 0, max = 2) = 1 "bounded";
+  parameter Real b(unit = "m", min = -1) = 0 "bounded below";
+  parameter Real c(unit = "m") = 5 "not bounded";
+  parameter Real phi0(unit = "rad", displayUnit = "deg") = 0.1 "an angle";
+  Real phi(unit = "rad", displayUnit = "deg", start = phi0, fixed = true);
+equation
+  der(phi) = -a*phi + b + c;
+end Limited;
+"""
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_min_max_and_display_units_from_the_declarations(version, tmp_path):
+    from support.exporter_models import write_library
+    from softarm.exporter import load, to_ode
+    library = write_library(tmp_path, "L", LIMITED)
+    path = export_fmu(library, "L.Limited", tmp_path / "l.fmu", version, platforms=("linux64",))
+    assert validate_fmu(str(path)) == []
+    root = ET.fromstring(read_fmu(path)["modelDescription.xml"])
+    typed = {name: t for name, _, t in _variables(version, root)}
+    assert (typed["a"].get("min"), typed["a"].get("max")) == ("0.0", "2.0")
+    assert (typed["b"].get("min"), typed["b"].get("max")) == ("-1.0", None)
+    assert (typed["c"].get("min"), typed["c"].get("max")) == (None, None)
+    assert typed["phi0"].get("displayUnit") == "deg" and typed["phi"].get("displayUnit") == "deg"
+    rad = next(u for u in root.iter("Unit") if u.get("name") == "rad")
+    display = rad.find("DisplayUnit")
+    assert display.get("name") == "deg"
+    assert float(display.get("factor")) == pytest.approx(180 / 3.141592653589793, rel=1e-15)
+    ode = to_ode(load(library, "L.Limited"))
+    assert ode.check_messages == ["a must be in [0, 2] (its declared min and max)",
+                                  "b must be >= -1 (its declared min)"]
+
+
+def test_default_outside_its_min_max_is_refused(tmp_path):
+    from support.exporter_models import write_library
+    from softarm.exporter import ExportError, load, to_ode
+    library = write_library(tmp_path, "L", LIMITED.replace("max = 2) = 1", "max = 2) = 3"))
+    with pytest.raises(ExportError, match=r"a: the default 3.0 violates a must be in \[0, 2\]"):
+        to_ode(load(library, "L.Limited"))
+
+
+def test_display_unit_of_another_dimension_is_refused():
+    from softarm.exporter.model_description import display_factor
+    assert display_factor("rad", "deg") == pytest.approx(57.29577951308232, rel=1e-15)
+    assert display_factor("m", "mm") == pytest.approx(1000.0)
+    with pytest.raises(ValueError, match="not a unit of the same kind"):
+        display_factor("rad", "m")

@@ -306,3 +306,6 @@ def _structure(root, ode, variables, fmi_version):
         else:
             columns = x0_deps[v.state_index]
         add(lists.get("InitialUnknowns"), unknown or "InitialUnknown", v, deps_text(columns, pu))
+    for element in lists.values():  # the FMI 2 schema wants no empty list (a model without outputs)
+        if len(element) == 0:
+            structure.remove(element)

@@ -8,6 +8,8 @@
   has impulsive derivatives, reported as 0.
 - :class:`CsvReference`: a user trajectory read from CSV, derivatives
   computed if absent.
+- the excitation signals of :mod:`softarm.excitation` (``multisine``,
+  ``cycles``, ``staircase``, ``chirp``), for identification experiments.
 
 :func:`make_reference` builds one by name.
 """
@@ -25,6 +27,8 @@ import numpy as np
 
 from softarm.control.base import ReferenceSample
 from softarm.errors import ProblemsError
+
+_new_sample = tuple.__new__
 
 
 class StepReference:
@@ -76,7 +80,8 @@ class SineReference:
         """Reference at time ``t`` [s]."""
         wt = self.frequency * t
         s = math.sin(wt)
-        return ReferenceSample(self.amplitude * s, self._amp_w * math.cos(wt), -self._amp_w2 * s)
+        # tuple.__new__: a NamedTuple's own __new__ is a Python call per sample.
+        return _new_sample(ReferenceSample, (self.amplitude * s, self._amp_w * math.cos(wt), -self._amp_w2 * s))
 
 
 #: How many problems the message of a :class:`CsvReferenceError` spells out (all are kept).
@@ -203,8 +208,18 @@ def read_reference_csv(path: "str | os.PathLike") -> dict:
 REFERENCES = {cls.name: cls for cls in (SineReference, StepReference, CsvReference)}
 
 
+def _register_excitations():
+    # Imported here: softarm.excitation builds on this module's sample type only.
+    from softarm.excitation import EXCITATIONS
+
+    REFERENCES.update(EXCITATIONS)
+
+
+_register_excitations()
+
+
 def make_reference(name: str, **kwargs):
-    """Build a reference by name (``sine``, ``step``, ``csv``) with its keyword arguments.
+    """Build a reference by name (``sine``, ``step``, ``csv``, or an excitation) with its keyword arguments.
 
     Raises ValueError for an unknown name or keyword, listing the valid ones.
     """

@@ -36,6 +36,13 @@ TIP_LOAD_DIRECTIONS = ("lateral", "axial")
 """How a tip weight pulls: over a pulley in the bending plane, or hanging from the tip."""
 
 
+def _raw(function):
+    """The same C function as a prototype without argtypes (see ``_bind_fast_path``)."""
+    if isinstance(function, ctypes._CFuncPtr):
+        return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
+    return function
+
+
 class FmuError(ProblemsError):
     """The FMU file cannot be used (missing, not a zip, bad modelDescription)."""
 
@@ -91,6 +98,13 @@ class FmuPlant:
         Constant tip force ``(F_tip_x, F_tip_y)`` [N]; added to the tip load.
     instance_name : str
         FMU instance name.
+    reuse_instance : bool
+        Keep the FMU instance across runs: :meth:`stop` terminates it and the
+        next :meth:`start` resets it (``fmi2Reset`` / ``fmi3Reset``: back to
+        the state right after instantiation) instead of freeing and
+        instantiating again. The results are bitwise those of a fresh
+        instance (tests/simulation/test_plant_reuse.py); :meth:`close` frees
+        it. After an FMU error the instance is always freed.
 
     Raises
     ------
@@ -105,7 +119,8 @@ class FmuPlant:
     def __init__(self, fmu_path: Union[str, os.PathLike], step_size: float = 1e-3,
                  parameters: Optional[Mapping[str, object]] = None, tau_ext: float = 0.0,
                  tip_load_g: float = 0.0, tip_force: Optional[Tuple[float, float]] = None,
-                 instance_name: str = "plant", tip_load_direction: str = "lateral"):
+                 instance_name: str = "plant", tip_load_direction: str = "lateral",
+                 reuse_instance: bool = False):
         import fmpy
 
         self.fmu_path = Path(fmu_path)
@@ -133,6 +148,31 @@ class FmuPlant:
             problems.append(f"FMU lacks the plant variables {missing}")
         if not (isinstance(step_size, (int, float)) and math.isfinite(step_size) and step_size > 0):
             problems.append(f"step_size must be a positive number of seconds, not {step_size!r}")
+        self.step_size = float(step_size) if not problems else 1e-3
+        self.configure(parameters, tau_ext=tau_ext, tip_load_g=tip_load_g, tip_force=tip_force,
+                       tip_load_direction=tip_load_direction, _problems=problems)
+        self.instance_name = instance_name
+        self._vr_in = [self._variables[n].valueReference for n in INPUTS]
+        self._vr_out = [self._variables[n].valueReference for n in OUTPUTS]
+        self.reuse_instance = bool(reuse_instance)
+
+        self.unzip_dir = fmpy.extract(str(self.fmu_path))
+        self._cleanup = weakref.finalize(self, shutil.rmtree, self.unzip_dir, True)
+        self._fmu = None
+        self._kept = None
+        self._errored = False
+        self.messages: List[str] = []
+        """The FMU's latest log messages (at most ``MAX_MESSAGES``)."""
+
+    def configure(self, parameters: Optional[Mapping[str, object]] = None, tau_ext: float = 0.0,
+                  tip_load_g: float = 0.0, tip_force: Optional[Tuple[float, float]] = None,
+                  tip_load_direction: str = "lateral", _problems: Optional[List[str]] = None) -> None:
+        """Replace the parameter overrides and the constant loads for the next :meth:`start`.
+
+        Same arguments and checks as the constructor; on a problem nothing
+        changes and :class:`PlantConfigError` lists every one.
+        """
+        problems = [] if _problems is None else _problems
         if not (math.isfinite(tau_ext)):
             problems.append(f"tau_ext must be finite, not {tau_ext!r}")
         if not (math.isfinite(tip_load_g) and tip_load_g >= 0):
@@ -140,11 +180,10 @@ class FmuPlant:
         if tip_load_direction not in TIP_LOAD_DIRECTIONS:
             problems.append(f"tip_load_direction must be one of {', '.join(TIP_LOAD_DIRECTIONS)}, "
                             f"not {tip_load_direction!r}")
-        self.overrides = self._convert_overrides(parameters or {}, problems)
+        overrides = self._convert_overrides(parameters or {}, problems)
         if problems:
             raise PlantConfigError(problems)
-
-        self.step_size = float(step_size)
+        self.overrides = overrides
         self.parameters = {**self.start_values(), **self.overrides}
         fx, fy = (0.0, 0.0) if tip_force is None else (float(tip_force[0]), float(tip_force[1]))
         g = float(self.parameters.get("g", 9.81))
@@ -155,16 +194,6 @@ class FmuPlant:
         self.inputs = {"u": 0.0, "tau_ext": float(tau_ext),
                        "F_tip_x": fx + (weight if lateral else 0.0),
                        "F_tip_y": fy + (0.0 if lateral else weight)}
-        self.instance_name = instance_name
-        self._vr_in = [self._variables[n].valueReference for n in INPUTS]
-        self._vr_out = [self._variables[n].valueReference for n in OUTPUTS]
-
-        self.unzip_dir = fmpy.extract(str(self.fmu_path))
-        self._cleanup = weakref.finalize(self, shutil.rmtree, self.unzip_dir, True)
-        self._fmu = None
-        self._errored = False
-        self.messages: List[str] = []
-        """The FMU's latest log messages (at most ``MAX_MESSAGES``)."""
 
     # -- configuration -------------------------------------------------
 
@@ -230,20 +259,29 @@ class FmuPlant:
                       modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName=self.instance_name)
         self._t0 = self._t = float(start_time)
+        kept, self._kept = self._kept, None
         try:
             if self.fmi_version == 2:
-                fmu = fmi2.FMU2Slave(**common)
-                self._fmu = fmu
-                fmu.instantiate(callbacks=self._fmi2_callbacks())
+                if kept is not None:
+                    fmu = self._fmu = kept
+                    fmu.reset()
+                else:
+                    fmu = fmi2.FMU2Slave(**common)
+                    self._fmu = fmu
+                    fmu.instantiate(callbacks=self._fmi2_callbacks())
                 fmu.setupExperiment(startTime=self._t0)
                 self._set_parameters(fmu)
                 fmu.setReal(self._vr_in, [self.inputs[n] for n in INPUTS])
                 fmu.enterInitializationMode()
                 fmu.exitInitializationMode()
             else:
-                fmu = fmi3.FMU3Slave(**common)
-                self._fmu = fmu
-                fmu.instantiate(logMessage=self._log_fmi3)
+                if kept is not None:
+                    fmu = self._fmu = kept
+                    fmu.reset()
+                else:
+                    fmu = fmi3.FMU3Slave(**common)
+                    self._fmu = fmu
+                    fmu.instantiate(logMessage=self._log_fmi3)
                 self._set_parameters(fmu)
                 fmu.setFloat64(self._vr_in, [self.inputs[n] for n in INPUTS])
                 fmu.enterInitializationMode(startTime=self._t0)
@@ -275,62 +313,91 @@ class FmuPlant:
         # directly, and apply/advance are closures over local names (no
         # attribute lookups per step). They replace the methods on the
         # instance until stop().
+        #
+        # The C functions are called through prototypes without argtypes,
+        # with every argument a prebuilt ctypes object of the exact C type:
+        # FMPy's argtypes convert each argument in Python on every call
+        # (about 0.5 us of a 1 us GetReal; benchmarks/sweep_scaling.py).
+        # The values passed are the same doubles, so results do not change.
         functions = getattr(fmu, "_functions", {})
         v2 = self.fmi_version == 2
         prefix, real = ("fmi2", "Real") if v2 else ("fmi3", "Float64")
-        set_real = functions.get(f"{prefix}Set{real}") or getattr(fmu, f"{prefix}Set{real}")
-        get_real = functions.get(f"{prefix}Get{real}") or getattr(fmu, f"{prefix}Get{real}")
-        do_step = functions.get(f"{prefix}DoStep") or getattr(fmu, f"{prefix}DoStep")
-        comp = fmu.component
+        set_real = _raw(functions.get(f"{prefix}Set{real}") or getattr(fmu, f"{prefix}Set{real}"))
+        get_real = _raw(functions.get(f"{prefix}Get{real}") or getattr(fmu, f"{prefix}Get{real}"))
+        do_step = _raw(functions.get(f"{prefix}DoStep") or getattr(fmu, f"{prefix}DoStep"))
+        comp = ctypes.c_void_p(fmu.component)
         vr_u = (ctypes.c_uint32 * 1)(self._vr_in[0])
         u_value = (ctypes.c_double * 1)(0.0)
         vr_y = (ctypes.c_uint32 * 3)(*self._vr_out)
         y = (ctypes.c_double * 3)()
-        flags = [ctypes.c_bool() for _ in range(3)]
-        step_args = (True,) + tuple(ctypes.pointer(f) for f in flags) + (ctypes.pointer(ctypes.c_double()),)
-        terminate_flag = flags[1]
+        one, three = ctypes.c_size_t(1), ctypes.c_size_t(3)
         t0, h = self._t0, self.step_size
+        t_arg, h_arg = ctypes.c_double(t0), ctypes.c_double(h)
+        if v2:
+            set_args = (comp, vr_u, one, u_value)
+            get_args = (comp, vr_y, three, y)
+            step_args = (comp, t_arg, h_arg, ctypes.c_int(1))
+            terminate_flag = None
+        else:
+            flags = [ctypes.c_bool() for _ in range(3)]
+            set_args = (comp, vr_u, one, u_value, one)
+            get_args = (comp, vr_y, three, y, three)
+            step_args = ((comp, t_arg, h_arg, ctypes.c_bool(True))
+                         + tuple(ctypes.byref(f) for f in flags) + (ctypes.byref(ctypes.c_double()),))
+            terminate_flag = flags[1]
         inf = math.inf
         fail = self._fail
         new_sample = _new_sample
         sample_type = PlantSample
         k = 0
 
+        def fail_at(message: str):
+            self._t = t0 + k * h
+            fail(message)
+
         def apply(u: float) -> None:
-            u_value[0] = u
             try:
-                status = set_real(comp, vr_u, 1, u_value) if v2 else set_real(comp, vr_u, 1, u_value, 1)
+                u_value[0] = u
+                status = set_real(*set_args)
             except Exception as exc:
-                fail(f"setting u = {u!r} failed: {exc}")
+                fail_at(f"setting u = {u!r} failed: {exc}")
             if status > 1:
-                fail(f"setting u = {u!r} failed (FMI status {status})")
+                fail_at(f"setting u = {u!r} failed (FMI status {status})")
 
         def advance() -> PlantSample:
             nonlocal k
+            t_arg.value = t0 + k * h
             try:
-                if v2:
-                    status = do_step(comp, t0 + k * h, h, 1)
-                else:
-                    status = do_step(comp, t0 + k * h, h, *step_args)
-                    if terminate_flag.value:
-                        fail("the FMU requested termination")
+                status = do_step(*step_args)
             except Exception as exc:
-                fail(f"doStep failed: {exc}")
+                fail_at(f"doStep failed: {exc}")
             if status > 1:
-                fail(f"doStep from t = {t0 + k * h:.6g} s failed (FMI status {status})")
+                fail_at(f"doStep from t = {t0 + k * h:.6g} s failed (FMI status {status})")
+            if terminate_flag is not None and terminate_flag.value:
+                fail_at("the FMU requested termination")
             k += 1
             # Time from the step count, so 20 000 steps of 1 ms end at exactly 20 s.
-            t = self._t = t0 + k * h
-            status = get_real(comp, vr_y, 3, y) if v2 else get_real(comp, vr_y, 3, y, 3)
-            if status > 1:
-                fail(f"reading the outputs failed (FMI status {status})")
+            t = t0 + k * h
+            if get_real(*get_args) > 1:
+                fail_at("reading the outputs failed (FMI status > 1)")
             q, qd, z = y
             if not (-inf < q < inf and -inf < qd < inf) or z != z:
-                fail(f"non-finite output q = {q}, qd = {qd}, z = {z}")
+                fail_at(f"non-finite output q = {q}, qd = {qd}, z = {z}")
             return new_sample(sample_type, (t, q, qd, z))
 
-        self.apply, self.advance = apply, advance
-        status = get_real(comp, vr_y, 3, y) if v2 else get_real(comp, vr_y, 3, y, 3)
+        def apply_advance(u: float) -> PlantSample:
+            # apply(u) then advance() in one call (the loop's common case).
+            try:
+                u_value[0] = u
+                status = set_real(*set_args)
+            except Exception as exc:
+                fail_at(f"setting u = {u!r} failed: {exc}")
+            if status > 1:
+                fail_at(f"setting u = {u!r} failed (FMI status {status})")
+            return advance()
+
+        self.apply, self.advance, self.apply_advance = apply, advance, apply_advance
+        status = get_real(*get_args)
         if status > 1:
             fail(f"reading the initial outputs failed (FMI status {status})")
         self._first = new_sample(sample_type, (t0, y[0], y[1], y[2]))
@@ -380,18 +447,29 @@ class FmuPlant:
         return ()
 
     def stop(self) -> None:
-        """Terminate and free the FMU instance. Safe to call twice."""
+        """Terminate the FMU instance and free it (keep it with ``reuse_instance``). Safe to call twice."""
+        self._release(keep=self.reuse_instance)
+
+    def _release(self, keep: bool) -> None:
         fmu, self._fmu = self._fmu, None
         # Back to the class's apply/advance, which refuse to run unstarted.
         self.__dict__.pop("apply", None)
         self.__dict__.pop("advance", None)
+        self.__dict__.pop("apply_advance", None)
         if fmu is None:
-            return
-        if not self._errored:  # after an error FMI allows only freeInstance
+            fmu, self._kept = self._kept, None
+            if fmu is None or keep:
+                self._kept = fmu
+                return
+        elif not self._errored:  # after an error FMI allows only freeInstance
             try:
                 fmu.terminate()
             except Exception:
-                pass  # freeing is what matters
+                keep = False  # freeing is what matters
+            else:
+                if keep:
+                    self._kept = fmu
+                    return
         try:
             fmu.freeInstance()
         except Exception:
@@ -400,7 +478,7 @@ class FmuPlant:
 
     def close(self) -> None:
         """Free the instance and delete the extracted FMU folder."""
-        self.stop()
+        self._release(keep=False)
         self._cleanup()
 
     def __enter__(self) -> "FmuPlant":

@@ -44,6 +44,9 @@ from softarm.rig.safety import NothingToVent, RigFault, SignalGuard, VentUnconfi
 __all__ = ["RigPlant", "classify_link_error", "classify_tracker_error"]
 
 NAN = math.nan
+REST_POSE_SIGMAS = 6.0
+"""Standard deviations of tracker noise allowed on top of the rest-pose limits: a still arm
+exceeds them once in about 10^7 captures (chi distribution with 3 degrees of freedom)."""
 
 
 def classify_link_error(exc: BaseException, t: float) -> RigFault:
@@ -82,7 +85,7 @@ class RigPlant:
     """
 
     extra_columns: Tuple[str, ...] = ("q_measured", "frame_number", "frame_age",
-                                      "p1", "p2", "p3", "lateness")
+                                      "p1", "p2", "p3", "lateness", "m1", "m2", "m3")
     """Raw tracker angle [rad], its frame number, its age at the tick [s], the
     three commanded pressures [bar] and how late the tick woke [s]."""
 
@@ -112,6 +115,12 @@ class RigPlant:
         self._stale_limit = (lim.max_stale_frames + 1) * self._frame_period
         self._angle_limits = (lim.angle_min, lim.angle_max)
         self.rest_pose = None
+        self._last_woke = 0.0
+        self._worst_gap = 0.0
+        self._measured = (NAN, NAN, NAN)
+        self._mismatch_since: Optional[float] = None
+        self.rest_pose_stats: dict = {}
+        """Spread, drift and noise of the rest-pose capture [rad] (for the metadata)."""
         self.fault: Optional[RigFault] = None
         self._started = False
         self._stopped = False
@@ -151,6 +160,8 @@ class RigPlant:
             raise_loop_priority()
             self.actuation.reset()
             self._mono_start = self.pacer.start()
+            self._last_woke = self._mono_start
+            self._worst_gap = 0.0
             frame = self._latest_frame()
             if not _is_ok(frame):
                 self._fault(safety.MissingFrame(f"the first frame reports {_status(frame)}", self._t))
@@ -175,12 +186,40 @@ class RigPlant:
             raise
         except BaseException as exc:
             self._fail(exc)
+        self._check_measured()
+
+    def _check_measured(self) -> None:
+        """Devices with sensors: each ACK's measured pressures against the setpoints it holds."""
+        ack = getattr(self.link, "last_ack", None)
+        measured = getattr(ack, "measured", None)
+        if measured is None:
+            return
+        self._measured = measured
+        lim = self.config.limits
+        worst = max(range(3), key=lambda ch: abs(measured[ch] - ack.pressures[ch]))
+        off = abs(measured[worst] - ack.pressures[worst])
+        now = self._clock()
+        if off <= lim.pressure_band:
+            self._mismatch_since = None
+            return
+        if self._mismatch_since is None:
+            self._mismatch_since = now
+        elif now - self._mismatch_since > lim.pressure_band_time:
+            self._fault(safety.PressureMismatch(
+                f"chamber {worst + 1} measured {measured[worst]:.3f} bar while {ack.pressures[worst]:.3f} bar "
+                f"was commanded, off by more than limits.pressure_band = {lim.pressure_band:g} bar for "
+                f"{(now - self._mismatch_since) * 1e3:.0f} ms (limits.pressure_band_time = "
+                f"{lim.pressure_band_time:g} s)", self._t))
 
     def advance(self) -> PlantSample:
         """Wait for the next tick, read the tracker, estimate, check; return the sample."""
         try:
             self.guard.raise_if_signalled(self._t, self._vent_actions())
             tick = self.pacer.wait()
+            # The host loop's own interval since the previous tick: a frozen process shows
+            # here, and tells a late host from late frames in the stale-frame message.
+            self._worst_gap = max(self._worst_gap, tick.woke - self._last_woke)
+            self._last_woke = tick.woke
             t = self._t_start + tick.index * self.step_size
             self._t = t
             self.guard.raise_if_signalled(t, self._vent_actions())
@@ -230,7 +269,7 @@ class RigPlant:
         return bending_angle(frame.quaternion, self.rest_pose, self.phi)
 
     def _capture_rest_pose(self):
-        from softarm.rig.orientation import mean_orientation
+        from softarm.rig.orientation import rest_pose_stats
 
         cal = self.config.calibration
         needed = cal.rest_pose_samples
@@ -249,12 +288,25 @@ class RigPlant:
                 continue
             seen.add(frame.frame_number)
             frames.append(frame.quaternion)
-        rest, spread = mean_orientation(frames)
-        if spread > cal.rest_pose_max_spread:
+        stats = rest_pose_stats(frames)
+        self.rest_pose_stats = {"spread": stats.spread, "drift": stats.drift, "noise": stats.noise,
+                                "drift_noise": stats.drift_noise, "samples": needed}
+        noise = 0.0 if math.isnan(stats.noise) else stats.noise
+        drift_noise = 0.0 if math.isnan(stats.drift_noise) else stats.drift_noise
+        spread_limit = cal.rest_pose_max_spread + REST_POSE_SIGMAS * noise
+        drift_limit = cal.rest_pose_max_drift + REST_POSE_SIGMAS * drift_noise
+        if stats.drift > drift_limit:
             self._fault(safety.RestPose(
-                f"the {needed} frames spread over {spread:.4f} rad, more than "
-                f"calibration.rest_pose_max_spread = {cal.rest_pose_max_spread:g} rad", self._t))
-        return tuple(float(v) for v in rest)
+                f"the mean orientation moved by {stats.drift:.4f} rad between the first and the second "
+                f"half of the {needed} frames, more than calibration.rest_pose_max_drift = "
+                f"{cal.rest_pose_max_drift:g} rad + {REST_POSE_SIGMAS:g} x {drift_noise:.4f} rad "
+                f"(the tracker noise, {noise:.4f} rad per frame, gives that much): the arm was moving", self._t))
+        if stats.spread > spread_limit:
+            self._fault(safety.RestPose(
+                f"a frame deviated by {stats.spread:.4f} rad from the mean of the {needed} frames, more than "
+                f"calibration.rest_pose_max_spread = {cal.rest_pose_max_spread:g} rad + "
+                f"{REST_POSE_SIGMAS:g} x the tracker noise ({noise:.4f} rad)", self._t))
+        return tuple(float(v) for v in stats.mean)
 
     def _check_frame(self, frame, now: float, t: float) -> float:
         """The measured angle of a frame, after every tracker check; NaN if unusable."""
@@ -265,10 +317,12 @@ class RigPlant:
             if age > self._stale_limit:
                 self._fault(safety.StaleFrame(
                     f"no new frame for {age * 1e3:.1f} ms (last frame {frame.frame_number}), limit "
-                    f"{self._stale_limit * 1e3:.1f} ms = (limits.max_stale_frames + 1) tracker periods", t))
+                    f"{self._stale_limit * 1e3:.1f} ms = (limits.max_stale_frames + 1) tracker periods; "
+                    + self._who_was_late(), t))
             return NAN
         self._last_frame_number = frame.frame_number
         self._frame_seen_at = now
+        self._worst_gap = 0.0
         if not _is_ok(frame):
             self._bad_frames += 1
             if self._bad_frames > self.config.limits.max_stale_frames:
@@ -281,6 +335,16 @@ class RigPlant:
         q = self._checked_angle(frame, t)
         self.estimator.update(self._frame_time(frame), q)
         return q
+
+    def _who_was_late(self) -> str:
+        """Which side was late while no new frame came: this host's loop, or the frames."""
+        gap, period = self._worst_gap, self.step_size
+        if gap > max(4.0 * period, 0.5 * self._stale_limit):
+            return (f"the host loop was late: one of its periods took {gap * 1e3:.1f} ms (nominal "
+                    f"{period * 1e3:.1f} ms), so this process was not running and the frames may well have "
+                    "been on time: run with --realtime, or on a less loaded machine")
+        return (f"the frames were late: the host loop kept its period (longest {gap * 1e3:.1f} ms, "
+                f"nominal {period * 1e3:.1f} ms)")
 
     def _checked_angle(self, frame, t: float) -> float:
         """The frame's bending angle, after the finiteness and angle-limit checks."""
@@ -300,7 +364,8 @@ class RigPlant:
         if not (math.isfinite(q) and math.isfinite(qd)):
             self._fault(safety.NonFinite(f"estimated angle/velocity ({q!r}, {qd!r})", t))
         p1, p2, p3 = self._pressures
-        self._extras = (q_measured, float(frame.frame_number), now - frame.t_host, p1, p2, p3, lateness)
+        self._extras = (q_measured, float(frame.frame_number), now - frame.t_host, p1, p2, p3, lateness,
+                        *self._measured)
         return PlantSample(t, q, qd, NAN)
 
     # -- the vent-first policy ----------------------------------------

@@ -51,6 +51,10 @@ class MessageType(enum.IntEnum):
     HELLO_REPLY = 0x81
     NAK = 0x82
     STATUS = 0x83
+    ACK_MEASURED = 0x84
+    """ACK of a device with pressure sensors: also the measured pressures."""
+    HELLO_REPLY_SENSED = 0x85
+    """HELLO_REPLY of a device with pressure sensors: also which chambers have one."""
 
 
 class ErrorCode(enum.IntEnum):
@@ -109,12 +113,29 @@ _BODY_FORMATS = {
     MessageType.HELLO_REPLY: "<BBHH",   # version, channels, p_max [mbar], watchdog [ms]
     MessageType.NAK: "<B",              # error code
     MessageType.STATUS: "<BB3H",        # state, vent reason, held setpoints [mbar]
+    MessageType.ACK_MEASURED: "<B6H",   # state, held setpoints [mbar], measured pressures [mbar]
+    MessageType.HELLO_REPLY_SENSED: "<BBHHB",  # as HELLO_REPLY, then sensor bit mask (bit i: chamber i+1)
 }
+ACK_TYPES = (MessageType.ACK, MessageType.ACK_MEASURED)
+"""The two acknowledgement types (a device sends one of them, always the same)."""
 BODY_SIZES = {t: struct.calcsize(f) for t, f in _BODY_FORMATS.items()}
 
 
 class FrameError(ValueError):
     """A byte sequence between two delimiters is not a valid frame."""
+
+
+class UnknownTypeError(FrameError):
+    """A frame intact on the wire (COBS and CRC good) whose type byte is not a known type.
+
+    Not line noise: a device answers it with NAK UNKNOWN_TYPE echoing ``seq``
+    (docs/pressure-protocol.md, "Device behaviour").
+    """
+
+    def __init__(self, type_byte: int, seq: int):
+        super().__init__(f"unknown message type 0x{type_byte:02x}")
+        self.type_byte = type_byte
+        self.seq = seq
 
 
 @dataclass(frozen=True)
@@ -196,7 +217,7 @@ def decode_payload(encoded: bytes) -> Frame:
     try:
         message_type = MessageType(payload[0])
     except ValueError:
-        raise FrameError(f"unknown message type 0x{payload[0]:02x}") from None
+        raise UnknownTypeError(payload[0], payload[1]) from None
     body = payload[2:-2]
     if len(body) != BODY_SIZES[message_type]:
         raise FrameError(

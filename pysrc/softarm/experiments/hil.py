@@ -43,8 +43,6 @@ from softarm.errors import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RIG_FAULT, EXIT_RUN_
                             exit_codes_epilog)
 
 REFERENCES = ("sine", "step")
-OPEN_LOOP = "open-loop"
-"""The identification excitation (:class:`softarm.control.open_loop.OpenLoopController`), not a tracking controller."""
 EMULATOR_PORT_PLACEHOLDER = "emulator://pending"
 """Stands in for the ports while the configuration is checked in ``--emulator`` mode."""
 
@@ -61,10 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="pyserial URL of the pressure controller (overrides ports.pressure_port)")
     parser.add_argument("--tracker-port", metavar="T",
                         help="pyserial URL of the NDI Aurora (overrides ports.tracker_port)")
-    parser.add_argument("--controller", required=True, choices=tuple(CONTROLLERS) + (OPEN_LOOP,),
-                        help="; ".join(f"{name}: {entry.help}" for name, entry in CONTROLLERS.items())
-                        + f"; {OPEN_LOOP}: the identification excitation, no feedback (the reference "
-                          "is only recorded; docs/identification.md)")
+    parser.add_argument("--controller", required=True, choices=tuple(CONTROLLERS),
+                        help="; ".join(f"{name}: {entry.help}" for name, entry in CONTROLLERS.items()))
     parser.add_argument("--reference", required=True, choices=REFERENCES,
                         help="sine: 0.5 sin(t), eq. (37); step: 0.5 rad at t = 0")
     parser.add_argument("--config", metavar="RIG_TOML", help="rig configuration (TOML)")
@@ -208,10 +204,6 @@ def build_controller(name: str, config):
     """
     from softarm.control.registry import make_controller
 
-    if name == OPEN_LOOP:
-        from softarm.control.open_loop import OpenLoopController
-
-        return OpenLoopController(dt=config.control_period, excitation="identification")
     return make_controller(name, None, dt=config.control_period, **config.controller.gains(name))
 
 
@@ -387,7 +379,9 @@ def run_experiment(config, controller, reference, *, duration: float, out_dir: P
     from softarm.simulation.live_recorder import LiveRecorder
     from softarm.simulation.recorder import BASE_COLUMNS
 
-    out_dir = prepare_output(out_dir)
+    # An emulator started separately may already be writing its event log here: only a run
+    # that starts its own emulator replaces that log.
+    out_dir = prepare_output(out_dir, also=("emulator_events.jsonl",) if emulator else ())
     extra = {"out_dir": str(out_dir), "rig_config": config.to_dict(), "reference_name": reference_name,
              "mode": "emulator" if emulator else "rig", "scheduling_policy": current_policy()}
     with SignalGuard() as guard:

@@ -139,6 +139,22 @@ def test_a_duration_off_the_step_grid_is_warned_about(tmp_path):
     assert any("not a whole number of 0.001 s steps: running 100 steps" in w for w in outcome.warnings)
 
 
+@pytest.fixture
+def started():
+    """Start a long run; whatever happens in the test, it is not left running."""
+    procs = []
+
+    def start(tmp_path, *extra):
+        procs.append(_start(tmp_path, *extra))
+        return procs[-1]
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
 def _start(tmp_path, *extra):
     return subprocess.Popen([sys.executable, str(SCRIPT), "--controller", "observer", "--reference", "sine",
                              "--duration", "100000", "--record-every", "5", "--out", "r", *extra],
@@ -162,8 +178,8 @@ def _check_complete(folder, meta_status="interrupted"):
     return data, meta
 
 
-def test_sigterm_stops_and_saves_like_ctrl_c(tmp_path):
-    proc = _start(tmp_path, "--no-plots")
+def test_sigterm_stops_and_saves_like_ctrl_c(tmp_path, started):
+    proc = started(tmp_path, "--no-plots")
     _wait_for_rows(tmp_path, proc)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=120)
@@ -172,8 +188,8 @@ def test_sigterm_stops_and_saves_like_ctrl_c(tmp_path):
     _check_complete(tmp_path / "r")
 
 
-def test_a_second_ctrl_c_while_saving_still_leaves_the_time_series_and_metadata(tmp_path):
-    proc = _start(tmp_path)
+def test_a_second_ctrl_c_while_saving_still_leaves_the_time_series_and_metadata(tmp_path, started):
+    proc = started(tmp_path)
     _wait_for_rows(tmp_path, proc, size=2_000_000)
     proc.send_signal(signal.SIGINT)
     # Wait for the "saving" line, then interrupt again while the results are written.

@@ -138,9 +138,18 @@ def test_plant_failure_mid_run_writes_partial_results(tmp_path):
 def test_sigint_writes_what_was_recorded(tmp_path):
     env = {**os.environ, "MPLBACKEND": "Agg"}
     proc = subprocess.Popen([sys.executable, str(SCRIPT), "--controller", "observer", "--reference",
-                             "sine", "--duration", "100000", "--out", "r", "--no-plots"],
+                             "sine", "--duration", "100000", "--record-every", "10", "--out", "r", "--no-plots"],
                             cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
+    try:
+        _interrupt_and_check(proc, tmp_path)
+    finally:
+        if proc.poll() is None:  # never leave a long run behind when the test fails
+            proc.kill()
+            proc.communicate()
+
+
+def _interrupt_and_check(proc, tmp_path):
     live = tmp_path / "r" / "live.csv"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not (live.exists() and len(live.read_bytes()) > 10000):
@@ -153,7 +162,7 @@ def test_sigint_writes_what_was_recorded(tmp_path):
     assert len(data) > 100 and np.all(np.diff(data["time"]) > 0)
     meta = json.loads((tmp_path / "r" / "metadata.json").read_text())
     # The interrupt may land between recording a row and counting its step.
-    assert meta["stop_reason"] == "interrupted" and abs(len(data) - (meta["steps"] + 1)) <= 1
+    assert meta["stop_reason"] == "interrupted" and abs(len(data) - (meta["steps"] // 10 + 1)) <= 1
 
 
 def test_help_lists_the_interface(tmp_path):

@@ -24,8 +24,9 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory):
     out = tmp_path_factory.mktemp("wheel")
+    clean = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(REPO_ROOT)],
-                           capture_output=True, text=True, timeout=600)
+                           capture_output=True, text=True, timeout=600, env=clean)
     assert build.returncode == 0, build.stderr
     (path,) = out.glob("softarm-*.whl")
     return path
@@ -49,8 +50,10 @@ def test_installed_wheel_cosimulates_from_another_folder(wheel, tmp_path):
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(with_pip=False).create(env_dir)
     python = env_dir / "bin" / "python"
+    # Without PYTHONPATH: a checkout on it (its egg-info) would make pip think the package is installed.
+    clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SOFTARM_FMU_DIR")}
     install = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "-q",
-                              str(wheel)], capture_output=True, text=True, timeout=300)
+                              str(wheel)], capture_output=True, text=True, timeout=300, env=clean)
     assert install.returncode == 0, install.stderr
     # The dependencies (numpy, FMPy, ...) come from this environment, the package itself only from the wheel.
     site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],

@@ -8,6 +8,7 @@ clocks (system-wide on Linux): the host records when it detected the fault
 (``emulator_events.jsonl``).
 """
 
+import json
 import signal
 import subprocess
 import time
@@ -145,7 +146,12 @@ def test_the_fault_line_comes_before_the_results_are_saved(tmp_path):
     announced = []
 
     def announce(message):
-        announced.append((message, (tmp_path / "metadata.json").exists(), (tmp_path / "plots").exists()))
+        # metadata.json is written first (status "running"), so that an interrupted save is still
+        # described: "saved" means the final time series and metadata.
+        meta = tmp_path / "metadata.json"
+        running = json.loads(meta.read_text())["status"] == "running" if meta.exists() else True
+        saved = (tmp_path / "timeseries.csv").exists() or not running
+        announced.append((message, saved, (tmp_path / "plots").exists()))
 
     outcome = hil.run_experiment(config, hil.build_controller("observer", config), hil.build_reference("sine"),
                                  duration=3.0, out_dir=tmp_path, emulator=True,

@@ -1,7 +1,5 @@
 """Reading logs (HIL frames, bad input with exit 2) and the command line end to end."""
 
-import json
-import subprocess
 import sys
 
 import numpy as np

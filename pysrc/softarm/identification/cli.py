@@ -159,12 +159,12 @@ def _fmt(value) -> str:
 
 def identify(logs, validation, start, free, fixed, normalisation, global_stage=True, seed=0) -> dict:
     """Fit, then simulate every log with the result; a dict of everything reported."""
-    from softarm.identification.fit import Problem, fit, rmse_of
+    from softarm.identification.fit import FitProblem, fit, rmse_of
     from softarm.identification.report import warnings_of
 
-    problem = Problem(logs, start, free, fixed, global_stage=global_stage)
+    problem = FitProblem(logs, start, free, fixed, global_stage=global_stage)
     result = fit(problem, global_stage=global_stage, seed=seed)
-    check = Problem(validation, start, [], result.values, global_stage=False) if validation else None
+    check = FitProblem(validation, start, [], result.values, global_stage=False) if validation else None
     runs = []
     for role, data in (("estimation", problem.data), ("validation", check.data if check else [])):
         for d in data:
@@ -175,7 +175,7 @@ def identify(logs, validation, start, free, fixed, normalisation, global_stage=T
         if validation else math.nan
     nominal_val = math.nan
     if check is not None:
-        nominal = Problem(validation, start, [], fixed={}, global_stage=False)
+        nominal = FitProblem(validation, start, [], fixed={}, global_stage=False)
         nominal_val = rmse_of(nominal.residual(np.zeros(0)))
     from softarm.identification.params_file import plant_parameters
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from softarm.identification.simulate import MODEL_PARAMETERS, Simulator, parameter_vector
 
-__all__ = ["FitResult", "Problem", "default_bounds", "fit", "rmse_of"]
+__all__ = ["FitProblem", "FitResult", "default_bounds", "fit", "rmse_of"]
 
 COARSE_STEP = 0.025
 """RK4 step of the global stage [s]."""
@@ -145,7 +145,7 @@ class FitResult:
         return np.array([self.values[n] for n in MODEL_PARAMETERS])
 
 
-class Problem:
+class FitProblem:
     """The identification problem: logs, start values, which parameters are free.
 
     Parameters
@@ -223,7 +223,7 @@ def rmse_of(r: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(r))))
 
 
-def _local(problem: Problem, theta0, max_nfev: int):
+def _local(problem: "FitProblem", theta0, max_nfev: int):
     from scipy.optimize import least_squares
 
     cache = {}
@@ -240,7 +240,7 @@ def _local(problem: Problem, theta0, max_nfev: int):
                          xtol=1e-8, ftol=1e-8, gtol=1e-8, max_nfev=max_nfev)
 
 
-def fit(problem: Problem, global_stage: bool = True, seed: int = 0, popsize: int = 8,
+def fit(problem: "FitProblem", global_stage: bool = True, seed: int = 0, popsize: int = 8,
         maxiter: int = 40, refine: int = 2, max_nfev: int = 100) -> FitResult:
     """Estimate the free parameters of ``problem``.
 
@@ -307,7 +307,7 @@ def fit(problem: Problem, global_stage: bool = True, seed: int = 0, popsize: int
                      wall_time_s=time.perf_counter() - t0, stages=stages)
 
 
-def _covariance(problem: Problem, p, r, J):
+def _covariance(problem: "FitProblem", p, r, J):
     """Gauss-Newton covariance of the physical parameters from the Jacobian in ``theta``.
 
     Computed through the SVD of the column-scaled Jacobian (no normal

@@ -20,7 +20,6 @@ time not increasing, too short, no excitation) is collected into one
 from __future__ import annotations
 
 import csv
-import math
 import os
 from dataclasses import dataclass, field
 from typing import List, Optional

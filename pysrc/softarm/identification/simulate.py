@@ -21,7 +21,6 @@ RK4 steps of at most ``max_step`` seconds.
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 import shutil
 import subprocess

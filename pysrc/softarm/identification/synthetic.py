@@ -8,7 +8,7 @@ tracker would log, with the true Bouc-Wen state kept for checking.
 
 from __future__ import annotations
 
-from typing import Mapping, Optional
+from typing import Mapping
 
 import numpy as np
 

@@ -55,3 +55,16 @@ def test_open_loop_controller_is_feedforward_only(nominal):
     with pytest.raises(ValueError):
         OpenLoopController(nominal, dt=0.01, excitation="nope")
     assert math.isnan(own.zhat)
+
+
+def test_hil_offers_the_open_loop_excitation():
+    from softarm.experiments.hil import build_controller, build_parser
+    from softarm.rig.config import load_config
+
+    args = build_parser().parse_args(["--controller", "open-loop", "--reference", "sine"])
+    assert args.controller == "open-loop"
+    config = load_config(None, {"ports.pressure_port": "loop://", "ports.tracker_port": "loop://"})
+    ctl = build_controller("open-loop", config)
+    assert isinstance(ctl, OpenLoopController)
+    assert ctl.dt == config.control_period
+    assert ctl.excitation.duration == pytest.approx(60.0)

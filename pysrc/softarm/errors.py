@@ -118,6 +118,7 @@ class FaultKind(str, enum.Enum):
     HEARTBEAT_ACK = "heartbeat_ack"
     INTERRUPTED = "interrupted"
     REST_POSE = "rest_pose"
+    PRESSURE_MISMATCH = "pressure_mismatch"
 
     def __str__(self) -> str:
         return self.value

@@ -143,7 +143,7 @@ def _plant_file(path) -> dict:
 
 def _reporter(scenario: Scenario):
     """Cost and progress lines on stderr for long runs; the interrupt notice for every run."""
-    from softarm.experiments.runner import PROGRESS_AFTER_S, STEPS_PER_SECOND
+    from softarm.experiments.cost import PROGRESS_AFTER_S, STEPS_PER_SECOND
 
     long_run = scenario.steps / STEPS_PER_SECOND > PROGRESS_AFTER_S
 

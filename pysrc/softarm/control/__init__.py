@@ -5,7 +5,7 @@ co-simulation and on the rig.
 - :class:`ObserverBasedController` — eq. (11) with the observer composed;
 - :class:`AdaptiveController` — the adaptive baseline, eqs. (33)-(36);
 - :class:`OpenLoopController` — open-loop excitation through the model, for
-  identification (not a tracking controller, so not in the registry);
+  identification (registered, marked as not tracking);
 - :func:`design_gains` / :func:`check_gains` — Proposition 2;
 - :mod:`~softarm.control.registry` — the one registry of controller names,
   labels and gain tunings; :func:`make_controller` builds one by name.

@@ -48,7 +48,8 @@ def build_parser():
                              "some other way)")
     parser.add_argument("--initial", metavar="PARAMS.toml",
                         help="start values (a parameter file); nominal (the committed FMU) by default")
-    parser.add_argument("--out", type=Path, default=Path("results/identification"), metavar="DIR")
+    parser.add_argument("--out", type=Path, default=Path("results/identification"), metavar="DIR",
+                        help="output folder (default results/identification)")
     parser.add_argument("--time-column", metavar="NAME", help="time column (default t or time)")
     parser.add_argument("--angle-column", metavar="NAME", help="angle column (default q_measured or q)")
     parser.add_argument("--moment-column", metavar="NAME", help="moment column (default u)")

@@ -92,3 +92,26 @@ def test_ssv_read_by_fmpy_and_libcosim(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     line = [l for l in done.stdout.splitlines() if l.startswith("VALUES")][0]
     assert line == "VALUES [2.4e-05, 0.00012, 0.5, 1.1]"
+
+
+def test_cosimulate_designs_the_controller_on_the_model_file(tmp_path):
+    # The plant keeps its nominal start values; the controller's model takes the file's alpha
+    # (the metadata records the controller's model, softarm.experiments.runner.build_scenario).
+    import json
+
+    path = tmp_path / "identified.toml"
+    write_parameter_file(path, VALUES)
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, str(REPO_ROOT / "scripts" / "cosimulate.py"), "--controller",
+                           "observer", "--reference", "sine", "--duration", "1", "--model-file", str(path),
+                           "--out", str(out), "--no-plots"], capture_output=True, text=True, env=_env())
+    assert done.returncode == 0, done.stderr
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["controller"]["params"]["alpha"] == 0.5 and meta["plant"]["parameters"]["alpha"] == 0.62
+    assert meta["scenario"]["model"]["alpha"] == 0.5
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[parameters]\nalpha = 1.5\n")
+    done = subprocess.run([sys.executable, str(REPO_ROOT / "scripts" / "cosimulate.py"), "--controller",
+                           "observer", "--reference", "sine", "--model-file", str(bad), "--out", str(out)],
+                          capture_output=True, text=True, env=_env())
+    assert done.returncode == 2 and "model:" in done.stderr and "alpha" in done.stderr

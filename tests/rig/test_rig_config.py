@@ -181,3 +181,18 @@ def test_link_construction_opens_no_port_and_checks_its_settings():
                      "limits.p_max: must be in (0, 2.5] [bar]", "limits.ack_timeout: must be in (0, 1] [s]",
                      "ports.pressure_ack_mode: must be one of 'sync', 'pipelined'"):
         assert fragment in str(info.value)
+
+
+def test_controller_model_file_is_checked_with_the_rest_and_used_by_the_hil_controllers(tmp_path):
+    from softarm.experiments.hil import build_controller
+    from softarm.identification.params_file import write_parameter_file
+
+    good = tmp_path / "identified.toml"
+    write_parameter_file(good, {"alpha": 0.5, "A": 0.15})
+    config = load_config(None, {**PORTS, "controller.model_file": str(good)})
+    assert build_controller("observer", config).params.alpha == 0.5  # nominal is 0.62
+    assert build_controller("observer", load_config(None, PORTS)).params.alpha == 0.62
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[parameters]\nalpha = 2.0\n")
+    problems = validate_config(apply_overrides({}, {**PORTS, "controller.model_file": str(bad)}))
+    assert [p.location for p in problems] == ["controller.model_file"] and "alpha" in problems[0].message

@@ -55,6 +55,9 @@ def build_parser(prog: str = "softarm-cosimulate") -> OneLineParser:
     parser.add_argument("--plant-file", type=Path, default=None, metavar="PARAMS.toml",
                         help="plant parameters from a parameter file (identify.py's identified.toml, "
                              "docs/identification.md); --plant pairs override it")
+    parser.add_argument("--model-file", type=Path, default=None, metavar="PARAMS.toml",
+                        help="the controller's model from a parameter file (an identified.toml): the "
+                             "controller is designed on it instead of the FMU's nominal values")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE", default=[],
                         help="set a controller gain (observer: Kc, lam, Lobs; adaptive: F, lam_a, Gamma)")
     parser.add_argument("--tip-load-g", type=float, default=0.0, metavar="GRAMS",
@@ -104,7 +107,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                    **{k: number_or_text(v) for k, v in parse_pairs(args.plant, "--plant pair").items()}},
             gains={k: number_or_text(v) for k, v in parse_pairs(args.gain, "--gain pair").items()},
             tip_load_g=args.tip_load_g, tip_load_direction=args.tip_load_direction, fmu=args.fmu,
-            record_every=args.record_every)
+            record_every=args.record_every, model=_plant_file(args.model_file))
         out = args.out if args.out is not None else Path("results") / f"{args.controller}-{args.reference}"
         outcome = run_scenario_outcome(scenario, out_dir=out, plots=not args.no_plots,
                                        report=_reporter(scenario))

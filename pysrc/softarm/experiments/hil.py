@@ -198,13 +198,19 @@ def _finite_or_none(value):
 def build_controller(name: str, config):
     """The registered controller ``name`` with ``dt`` = the control period.
 
-    It uses the nominal plant parameters (from the committed FMU) and the
-    gains of the configuration's ``[controller]`` section, whose defaults
+    It uses the nominal plant parameters (from the committed FMU), or the
+    parameter file ``controller.model_file``, and the gains of the
+    configuration's ``[controller]`` section, whose defaults
     are the registry's ``"rig"`` tuning (:mod:`softarm.control.registry`).
     """
     from softarm.control.registry import make_controller
 
-    return make_controller(name, None, dt=config.control_period, **config.controller.gains(name))
+    params = None
+    if config.controller.model_file:
+        from softarm.identification.params_file import plant_parameters
+
+        params = plant_parameters(config.controller.model_file)
+    return make_controller(name, params, dt=config.control_period, **config.controller.gains(name))
 
 
 def build_reference(name: str):

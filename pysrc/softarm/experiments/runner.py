@@ -244,6 +244,13 @@ def build_scenario(scenario: Scenario, plant_factory=None):
             problems.extend(Problem("plant", p) for p in exc.problems)
         except (FmuError, FileNotFoundError, ValueError) as exc:
             problems.append(Problem("fmu", str(exc)))
+    if scenario.model and nominal is not None:
+        from softarm.identification.params_file import plant_parameters
+
+        try:
+            nominal = plant_parameters(scenario.model, base=nominal)
+        except ProblemsError as exc:
+            problems.extend(Problem("model", p.message) for p in exc.problems)
     controller = reference = None
     if not problems or (nominal is not None and not any(p.location == "controller" for p in problems)):
         try:

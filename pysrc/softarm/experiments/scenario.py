@@ -77,6 +77,10 @@ class Scenario:
         ``lam_a``, ``Gamma``); the paper's simulation gains otherwise.
     record_every : int
         Record one communication step in ``record_every`` (long runs).
+    model : dict
+        The controller's model: overrides (FMU names) of the nominal
+        parameters it is designed on, e.g. an identified parameter file's;
+        empty keeps the nominal model.
     """
 
     controller: str = setting("observer", nonempty=True)
@@ -93,6 +97,7 @@ class Scenario:
     fmu: Optional[Union[str, os.PathLike]] = setting(None)
     gains: Dict[str, object] = setting(default_factory=dict)
     record_every: int = setting(1, ge=1)
+    model: Dict[str, object] = setting(default_factory=dict)
 
     def fmu_path(self) -> Path:
         """The FMU this scenario runs."""

@@ -183,6 +183,10 @@ class ControllerConfig:
     """Adaptation gain preset: ``"experiment"`` = diag(10000, 1000, 100, 10, 10, 10)
     (the paper's rig tuning) or ``"simulation"`` = 200 I."""
 
+    model_file: str = setting("")
+    """The controllers' model: a parameter file (an identified.toml, docs/identification.md);
+    empty designs them on the committed FMU's nominal values."""
+
     def gains(self, name: str) -> Dict[str, Any]:
         """Keyword gains of controller ``name`` (``"observer"`` or ``"adaptive"``)."""
         if name == "observer":
@@ -306,6 +310,19 @@ def _check_consistency(v: Dict[str, Dict[str, Any]]) -> List[Problem]:
     return found
 
 
+def _model_file_problems(path: Optional[str]) -> List[Problem]:
+    """A model file must load (checked with the rest, before any port opens)."""
+    if not path:
+        return []
+    from softarm.identification.params_file import plant_parameters
+
+    try:
+        plant_parameters(path)
+    except ProblemsError as exc:
+        return [Problem("controller.model_file", f"{path}: {p}") for p in exc.problems]
+    return []
+
+
 def offset_problems(offsets, p_max) -> List[Problem]:
     """Each chamber's dead-band offset must leave a pressure range below ``p_max``."""
     if offsets is None or p_max is None:
@@ -365,6 +382,7 @@ def validate_config(data: Mapping[str, Any]) -> List[ConfigProblem]:
 def _validate(data: Mapping[str, Any]) -> Tuple[List[Problem], Optional[RigConfig]]:
     values, problems = _check_sections(data)
     problems += _check_consistency(values)
+    problems += _model_file_problems(values["controller"].get("model_file"))
     if problems:
         return problems, None
     sections = {name: _SECTIONS[name](**fields) for name, fields in values.items()}

@@ -8,6 +8,7 @@ clocks (system-wide on Linux): the host records when it detected the fault
 (``emulator_events.jsonl``).
 """
 
+import json
 import signal
 import subprocess
 import time
@@ -145,7 +146,10 @@ def test_the_fault_line_comes_before_the_results_are_saved(tmp_path):
     announced = []
 
     def announce(message):
-        announced.append((message, (tmp_path / "metadata.json").exists(), (tmp_path / "plots").exists()))
+        # metadata.json is written at the start with status "running" and completed at the end.
+        meta = json.loads((tmp_path / "metadata.json").read_text())
+        saved = meta.get("status") != "running" or (tmp_path / "timeseries.csv").exists()
+        announced.append((message, saved, (tmp_path / "plots").exists()))
 
     outcome = hil.run_experiment(config, hil.build_controller("observer", config), hil.build_reference("sine"),
                                  duration=3.0, out_dir=tmp_path, emulator=True,
@@ -157,4 +161,5 @@ def test_the_fault_line_comes_before_the_results_are_saved(tmp_path):
     message, saved, plotted = announced[0]
     assert message.startswith(outcome.result.fault.kind) and "vent" in message
     assert not saved and not plotted
-    assert (tmp_path / "metadata.json").exists() and (tmp_path / "plots").exists()
+    assert (tmp_path / "timeseries.csv").exists() and (tmp_path / "plots").exists()
+    assert json.loads((tmp_path / "metadata.json").read_text())["status"] == "plant_error"

@@ -123,6 +123,7 @@ def test_a_frozen_emulator_logs_that_it_was_descheduled():
         while not emulator.events.events("descheduled") and time.monotonic() < deadline:
             time.sleep(0.01)
         events = emulator.events.events("descheduled")
-    assert len(events) == 1
-    gap_ms = float(events[0].detail.split()[0])
-    assert 90 <= gap_ms <= 1000
+    # The 0.1 s freeze, once (a loaded machine may add shorter gaps above DESCHEDULED_S).
+    gaps_ms = [float(e.detail.split()[0]) for e in events]
+    assert len([g for g in gaps_ms if g >= 90]) == 1
+    assert all(g <= 1000 for g in gaps_ms)

@@ -14,7 +14,7 @@ import pytest
 
 from softarm.emulator.faults import read_event_log
 from support.rig_hil_runs import env, write_config
-from support.rig_standalone import hil_on_ports, standalone_emulator, wait_for_rows
+from support.rig_standalone import froze, hil_on_ports, standalone_emulator, wait_for_rows
 
 PERIOD = 0.01
 
@@ -34,24 +34,15 @@ def test_stray_bytes_on_the_tracker_line_fault_cleanly_with_venting(tmp_path, ba
     # wrapper crashed the host on that reply (rc 139, no VENT): ndicapi now runs in a
     # worker process, so the host sees a tracker fault, vents and exits 3.
     config = write_config(tmp_path, f'\n[tracker]\nbackend = "{backend}"\n')
-    events = tmp_path / "standalone_events.jsonl"  # outside the run folder, which the HIL script clears
-    run_dir = tmp_path / "run"
-    with standalone_emulator(events, "--noise-rad=0.002") as ports:
-        proc = subprocess.Popen(hil_on_ports(ports, run_dir, "--duration", "10", "--no-plots",
-                                             "--config", str(config)),
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env())
-        try:
-            assert wait_for_rows(run_dir), "the HIL loop did not start"
-            fd = os.open(ports["tracker_port"], os.O_WRONLY | os.O_NOCTTY)
-            try:
-                os.write(fd, b"XYZ")
-            finally:
-                os.close(fd)
-            out, err = proc.communicate(timeout=30)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-        time.sleep(0.2)
+    for attempt in range(2):
+        events = tmp_path / f"standalone_events_{attempt}.jsonl"  # outside the run folder
+        run_dir = tmp_path / f"run_{attempt}"
+        proc, out, err, started = _stray_bytes_run(events, run_dir, config)
+        # Once more only if the run stopped before the bytes were written while this
+        # shared machine froze the host or the emulator (docs/hil.md, "Measured").
+        if started or not froze(run_dir, events):
+            break
+    assert started, f"the HIL loop did not stream rows: {err}"
     assert proc.returncode == 3, (proc.returncode, err)
     summary = json.loads(out.splitlines()[-1])
     assert summary["fault"] == "serial_error", summary
@@ -61,6 +52,27 @@ def test_stray_bytes_on_the_tracker_line_fault_cleanly_with_venting(tmp_path, ba
     assert meta["plant"]["tracker_backend"] == ("NdicapiBackend" if backend == "ndicapi" else "SerialBackend")
     vent = first_vent_after(log, meta["fault"]["detected_monotonic"])
     assert vent.detail == "command" and vent.monotonic - meta["fault"]["detected_monotonic"] <= PERIOD
+
+
+def _stray_bytes_run(events, run_dir, config):
+    with standalone_emulator(events, "--noise-rad=0.002") as ports:
+        proc = subprocess.Popen(hil_on_ports(ports, run_dir, "--duration", "10", "--no-plots",
+                                             "--config", str(config)),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env())
+        try:
+            started = wait_for_rows(run_dir)
+            if started:
+                fd = os.open(ports["tracker_port"], os.O_WRONLY | os.O_NOCTTY)
+                try:
+                    os.write(fd, b"XYZ")
+                finally:
+                    os.close(fd)
+            out, err = proc.communicate(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        time.sleep(0.2)
+    return proc, out, err, started
 
 
 @pytest.mark.slow
@@ -75,8 +87,8 @@ def test_the_documented_two_command_path_works_with_defaults(tmp_path):
             proc = subprocess.run(hil_on_ports(ports, tmp_path / "run", "--duration", "4", "--no-plots"),
                                   capture_output=True, text=True, env=env(), timeout=120)
         summary = json.loads(proc.stdout.splitlines()[-1])
-        # Run once more only when the host itself was frozen (the fault message says so).
-        if summary["stop_reason"] == "completed" or "host loop was late" not in summary["message"]:
+        # Run once more only when this shared machine froze the host or the emulator.
+        if summary["stop_reason"] == "completed" or not froze(tmp_path / "run", events):
             break
     assert proc.returncode == 0, (summary, proc.stderr)
     meta = json.loads((tmp_path / "run" / "metadata.json").read_text())

@@ -61,3 +61,18 @@ def wait_for_rows(out_dir, rows=30, timeout=30.0):
             return True
         time.sleep(0.05)
     return False
+
+
+def froze(run_dir, events_path) -> bool:
+    """True when the host's pacer or the emulator saw this machine freeze a process
+    (the criterion of ``support.rig_hil_runs.run_hil``)."""
+    from softarm.emulator.faults import read_event_log
+    from support.rig_hil_runs import HOST_STALL_MS
+
+    try:
+        meta = json.loads((Path(run_dir) / "metadata.json").read_text(encoding="utf-8"))
+        log = read_event_log(events_path)
+    except (OSError, ValueError):
+        return False
+    host_worst = (meta.get("pacing") or {}).get("period_error_max_ms") or 0.0
+    return host_worst > HOST_STALL_MS or any(e.kind == "descheduled" for e in log)

@@ -43,8 +43,10 @@ from softarm.emulator.pty_port import PtyPort
 __all__ = ["EmulatorOptions", "EmulatorPorts", "RigEmulator", "build_parser", "main"]
 
 
-DESCHEDULED_S = 0.04
-"""A gap between two service rounds longer than this [s] is logged as ``descheduled``."""
+DESCHEDULED_S = 0.02
+"""A gap between two service rounds longer than this [s] is logged as ``descheduled``: a round
+takes about a physics step (1 ms), and 20 ms is the host's default ``limits.ack_timeout``, so a
+pause this long can by itself make the host report a missing acknowledgement."""
 
 
 @dataclass(frozen=True)

@@ -146,9 +146,11 @@ def test_the_fault_line_comes_before_the_results_are_saved(tmp_path):
     announced = []
 
     def announce(message):
-        # metadata.json is written at the start with status "running" and completed at the end.
-        meta = json.loads((tmp_path / "metadata.json").read_text())
-        saved = meta.get("status") != "running" or (tmp_path / "timeseries.csv").exists()
+        # metadata.json is written first (status "running"), so that an interrupted save is still
+        # described: "saved" means the final time series and metadata.
+        meta = tmp_path / "metadata.json"
+        running = json.loads(meta.read_text())["status"] == "running" if meta.exists() else True
+        saved = (tmp_path / "timeseries.csv").exists() or not running
         announced.append((message, saved, (tmp_path / "plots").exists()))
 
     outcome = hil.run_experiment(config, hil.build_controller("observer", config), hil.build_reference("sine"),

@@ -163,4 +163,5 @@ def test_the_fault_line_comes_before_the_results_are_saved(tmp_path):
     message, saved, plotted = announced[0]
     assert message.startswith(outcome.result.fault.kind) and "vent" in message
     assert not saved and not plotted
-    assert (tmp_path / "metadata.json").exists() and (tmp_path / "plots").exists()
+    assert (tmp_path / "timeseries.csv").exists() and (tmp_path / "plots").exists()
+    assert json.loads((tmp_path / "metadata.json").read_text())["status"] == "plant_error"

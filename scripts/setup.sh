@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Sets SoftArm up from this checkout on a fresh Debian/Ubuntu machine, in two steps:
-#   1. system packages, with apt, only those missing: gcc (FMU builds and tests), the win64
-#      cross-compiler (rebuilding FMUs), valgrind (memory tests), python3-venv;
+#   1. system packages, with apt, only those missing: gcc, g++ and make (FMU and firmware builds,
+#      tests), the win64 cross-compiler (rebuilding FMUs), valgrind (memory tests), python3-venv;
 #   2. a project virtual environment, .venv/, holding the package (editable) and its test extra.
 # Nothing is installed into the system Python, so an externally managed one (PEP 668) is fine.
 # The commands then run from .venv/bin (softarm-compare, python -m pytest ...) without activating it.
@@ -19,6 +19,8 @@ if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 if command -v apt-get >/dev/null 2>&1; then
     missing=""
     command -v gcc >/dev/null 2>&1 || missing="$missing gcc"
+    command -v g++ >/dev/null 2>&1 || missing="$missing g++"      # the firmware's Arduino sketch, built against a stub board
+    command -v make >/dev/null 2>&1 || missing="$missing make"    # the firmware's Makefile
     command -v x86_64-w64-mingw32-gcc >/dev/null 2>&1 || missing="$missing gcc-mingw-w64-x86-64"
     command -v valgrind >/dev/null 2>&1 || missing="$missing valgrind"
     # Debian's Python has no ensurepip (so no venv) without python3-venv.

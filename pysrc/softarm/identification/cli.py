@@ -48,7 +48,8 @@ def build_parser():
                              "some other way)")
     parser.add_argument("--initial", metavar="PARAMS.toml",
                         help="start values (a parameter file); nominal (the committed FMU) by default")
-    parser.add_argument("--out", type=Path, default=Path("results/identification"), metavar="DIR")
+    parser.add_argument("--out", type=Path, default=Path("results/identification"), metavar="DIR",
+                        help="output folder (default results/identification)")
     parser.add_argument("--time-column", metavar="NAME", help="time column (default t or time)")
     parser.add_argument("--angle-column", metavar="NAME", help="angle column (default q_measured or q)")
     parser.add_argument("--moment-column", metavar="NAME", help="moment column (default u)")
@@ -159,12 +160,12 @@ def _fmt(value) -> str:
 
 def identify(logs, validation, start, free, fixed, normalisation, global_stage=True, seed=0) -> dict:
     """Fit, then simulate every log with the result; a dict of everything reported."""
-    from softarm.identification.fit import Problem, fit, rmse_of
+    from softarm.identification.fit import FitProblem, fit, rmse_of
     from softarm.identification.report import warnings_of
 
-    problem = Problem(logs, start, free, fixed, global_stage=global_stage)
+    problem = FitProblem(logs, start, free, fixed, global_stage=global_stage)
     result = fit(problem, global_stage=global_stage, seed=seed)
-    check = Problem(validation, start, [], result.values, global_stage=False) if validation else None
+    check = FitProblem(validation, start, [], result.values, global_stage=False) if validation else None
     runs = []
     for role, data in (("estimation", problem.data), ("validation", check.data if check else [])):
         for d in data:
@@ -175,7 +176,7 @@ def identify(logs, validation, start, free, fixed, normalisation, global_stage=T
         if validation else math.nan
     nominal_val = math.nan
     if check is not None:
-        nominal = Problem(validation, start, [], fixed={}, global_stage=False)
+        nominal = FitProblem(validation, start, [], fixed={}, global_stage=False)
         nominal_val = rmse_of(nominal.residual(np.zeros(0)))
     from softarm.identification.params_file import plant_parameters
 

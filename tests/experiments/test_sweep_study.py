@@ -215,3 +215,16 @@ def test_a_study_on_the_fmi3_plant_runs_as_cosimulate_would():
                                 out_dir=None, plots=False)
     assert row["status"] == "completed" and row["rmse"] == direct.metrics.rmse
     assert row["steps"] == 500
+
+
+def test_the_controllers_model_can_be_set_and_varied():
+    """[scenario.model]: the controller's model (cosimulate --model-file); here matching a mismatched plant."""
+    from softarm.experiments.sweep import run_study
+
+    study = parse_study('[scenario]\nduration = 2.0\n[scenario.plant]\nA = 0.075\n'
+                        '[vary]\n"model.A" = [0.15, 0.075]\n')
+    rows = run_study(study, serial=True).rows
+    assert [r["model.A"] for r in rows] == [0.15, 0.075]
+    # A model that matches the plant tracks better than the nominal (mismatched) one.
+    assert rows[1]["rmse"] < rows[0]["rmse"]
+    assert problems_of('[scenario.model]\nQ = 1.0\n')[0].startswith("bad.toml: scenario.model.Q: not a parameter")

@@ -75,7 +75,7 @@ SCALAR_KEYS = {
     "record_every": (int, 1),
 }
 """The scalar ``[scenario]`` keys (the Scenario fields), their types and defaults."""
-TABLE_KEYS = ("plant", "gains", "rig_chain")
+TABLE_KEYS = ("plant", "gains", "model", "rig_chain")
 
 CHAIN_KEYS = {
     "tracker_hz": ("rates.tracker_hz", 40.0),
@@ -270,7 +270,7 @@ class Study:
             table = base.get(head) or {}
             if tail in table:
                 return table[tail]
-            if head == "plant":
+            if head in ("plant", "model"):
                 return _fmu_start_values(self.fmu_path)[tail]
             if head == "gains":
                 return _gain_defaults(settings.get("controller", base["controller"]))[tail]
@@ -296,6 +296,7 @@ def scenario_of(settings: Mapping[str, Any], fmu=None):
 
     kwargs = {k: settings[k] for k in SCALAR_KEYS if k in settings and k != "fmu"}
     return Scenario(plant=dict(settings.get("plant") or {}), gains=dict(settings.get("gains") or {}),
+                    model=dict(settings.get("model") or {}),
                     fmu=fmu if fmu is not None else settings.get("fmu"), **kwargs)
 
 
@@ -479,7 +480,7 @@ class _Checker:
             if problem:
                 self.add("scenario.fmu", problem)
                 fmu_path = None
-        for key in ("plant", "gains"):
+        for key in ("plant", "gains", "model"):
             value = table.get(key, {})
             if not isinstance(value, dict):
                 self.add(f"scenario.{key}", f"must be a table, not {_show(value)}")
@@ -487,6 +488,7 @@ class _Checker:
             base[key] = dict(value)
         if fmu_path is not None:
             self.plant_names(base["plant"].keys(), fmu_path, "scenario.plant.")
+            self.plant_names(base["model"].keys(), fmu_path, "scenario.model.")
         chain = table.get("rig_chain")
         if chain is not None:
             if not isinstance(chain, dict):
@@ -548,8 +550,8 @@ class _Checker:
                 self.add(location, f"{target} is not a number: it cannot be scaled")
                 return False
             return True
-        if head == "plant" and tail:
-            return fmu_path is None or self.plant_names([tail], fmu_path, location + ": plant.")
+        if head in ("plant", "model") and tail:
+            return fmu_path is None or self.plant_names([tail], fmu_path, f"{location}: {head}.")
         if head == "gains" and tail:
             return True  # checked per run: which gains exist depends on the controller
         if head == "rig_chain" and tail:
@@ -563,7 +565,7 @@ class _Checker:
             return True
         self.add(location, f"{target!r} is not a [scenario] setting; use a scalar key "
                  f"({', '.join(k for k in SCALAR_KEYS if k != 'fmu')}) or plant.NAME, gains.NAME, "
-                 "rig_chain.NAME")
+                 "model.NAME, rig_chain.NAME")
         return False
 
     def values(self, location, name, targets, scaled, spec) -> Optional[Axis]:
@@ -770,7 +772,7 @@ def rig_config(chain: Mapping[str, Any], settings: Mapping[str, Any]):
 def _numeric_target(target: str) -> bool:
     head, _, tail = target.partition(".")
     if tail:
-        return head == "plant" or (head == "rig_chain" and tail != "estimator") or head == "gains"
+        return head in ("plant", "model", "gains") or (head == "rig_chain" and tail != "estimator")
     return SCALAR_KEYS.get(head, (str,))[0] in (float, int)
 
 

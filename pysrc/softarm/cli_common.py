@@ -11,6 +11,8 @@ from typing import Dict, List, Optional, Sequence
 from softarm.errors import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RIG_FAULT, EXIT_RUN_FAILED, EXIT_USAGE,  # noqa: F401
                             UsageError, exit_codes_epilog)
 
+__all__ = ["fail", "number_or_text", "OneLineParser", "parse_pairs"]
+
 
 class OneLineParser(argparse.ArgumentParser):
     """ArgumentParser whose errors are one line on stderr (no usage dump), exit code 2.

@@ -23,6 +23,8 @@ from typing import Mapping, NamedTuple, Tuple
 
 import numpy as np
 
+__all__ = ["FMU_PARAMETER_NAMES", "nominal_parameters", "OperatingBounds", "PlantParameters", "VALID_Q_RANGE"]
+
 VALID_Q_RANGE = (-1.2, 1.2)
 """Angles [rad] where the model holds: the truncated series of ``M`` and ``G`` are within
 1e-4 of their closed forms up to about 1.2 rad (docs/model.md section 1), and the rig's

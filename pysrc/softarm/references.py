@@ -28,6 +28,9 @@ import numpy as np
 from softarm.control.base import ReferenceSample
 from softarm.errors import ProblemsError
 
+__all__ = ["CsvReference", "CsvReferenceError", "make_reference", "read_reference_csv", "REFERENCES",
+           "SineReference", "StepReference"]
+
 _new_sample = tuple.__new__
 
 

@@ -26,6 +26,8 @@ from softarm.control._checks import check_positive
 from softarm.control.base import Measurement, ReferenceSample
 from softarm.model import PlantParameters, nominal_parameters
 
+__all__ = ["AdaptiveController", "EXPERIMENT_GAMMA", "GAMMA_PRESETS", "SIMULATION_GAMMA"]
+
 #: Gamma of the paper's simulations: 200*I(6).
 SIMULATION_GAMMA = 200.0
 #: Gamma of the paper's experiments: diag(10000, 1000, 100, 10, 10, 10).

@@ -8,6 +8,8 @@ same object runs in ``softarm.simulation`` and on the rig.
 
 from typing import NamedTuple, Protocol, runtime_checkable
 
+__all__ = ["Controller", "Measurement", "ReferenceSample"]
+
 
 class Measurement(NamedTuple):
     """What the plant lets the controller see."""

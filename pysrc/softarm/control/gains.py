@@ -30,6 +30,8 @@ import numpy as np
 from softarm.control._checks import check_positive
 from softarm.model import OperatingBounds, PlantParameters
 
+__all__ = ["check_gains", "design_gains", "GainCheck"]
+
 
 #: Relative tolerance for equality in ``T1*T2 >= c^2`` (floating-point rounding only).
 _ROUNDING = 1e-12

@@ -46,6 +46,8 @@ import math
 from softarm.control._checks import check_positive
 from softarm.model import PlantParameters
 
+__all__ = ["IIObserver"]
+
 
 class IIObserver:
     """Discrete-time I&I observer of the Bouc-Wen state ``z``.

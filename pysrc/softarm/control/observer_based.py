@@ -19,6 +19,8 @@ from softarm.control.base import Measurement, ReferenceSample
 from softarm.control.observer import IIObserver
 from softarm.model import PlantParameters, nominal_parameters
 
+__all__ = ["ObserverBasedController", "PAPER_GAINS"]
+
 #: Gains the paper uses in simulation and on the rig.
 PAPER_GAINS = dict(Kc=80.0, lam=12.0, Lobs=3000.0)
 

@@ -17,6 +17,8 @@ import time
 from dataclasses import asdict, dataclass, fields
 from typing import IO, List, Optional
 
+__all__ = ["EmulatorEvent", "EventLog", "FaultPlan", "PORT_NAMES", "read_event_log"]
+
 PORT_NAMES = ("pressure", "tracker")
 
 

@@ -32,6 +32,8 @@ import numpy as np
 from softarm.rig.protocols import ndi
 from softarm.rig.orientation import from_axis_angle, multiply, normalized
 
+__all__ = ["AuroraDevice", "DEFAULT_FREEZE_TAG", "DeviceFaults", "FRAME_RATE_HZ", "MAX_LINE", "WIRED_HANDLE"]
+
 WIRED_HANDLE = 0x0A
 FRAME_RATE_HZ = 40.0
 """The Aurora's tracking rate [Hz]."""

@@ -21,6 +21,8 @@ from typing import Callable, Optional, Sequence
 from .ndi_device import AuroraDevice
 from .pty_port import PtyPort
 
+__all__ = ["AuroraPtyServer"]
+
 PoseFunction = Callable[[float], Sequence[float]]
 
 

@@ -22,6 +22,8 @@ from typing import Callable, List, Optional, Sequence, Tuple
 from softarm.rig.protocols import pressure as wire
 from softarm.rig.protocols.pressure import DeviceState, ErrorCode, Frame, MessageType, VentReason
 
+__all__ = ["DeviceFaults", "PressureDevice", "VentEvent"]
+
 
 @dataclass
 class DeviceFaults:

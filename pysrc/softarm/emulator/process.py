@@ -19,6 +19,8 @@ from typing import List, Optional, Sequence
 
 from softarm.emulator.rig import EmulatorPorts, build_parser
 
+__all__ = ["emulator_arg_problems", "EmulatorError", "EmulatorProcess"]
+
 
 def _same_package_env() -> dict:
     """Environment in which the child imports this very ``softarm`` (not another install)."""

@@ -13,6 +13,8 @@ import errno
 import os
 import tty
 
+__all__ = ["PtyPort"]
+
 
 class PtyPort:
     """One pseudo-terminal: the emulator's end of a serial link.

@@ -18,6 +18,8 @@ from softarm.errors import ProblemsError
 from softarm.experiments.runner import run_scenario
 from softarm.experiments.scenario import Scenario
 
+__all__ = ["compare_controllers", "CONTROLLER_LABELS", "main", "PUBLISHED_TABLE_1", "rmse_table"]
+
 PUBLISHED_TABLE_1 = {
     "adaptive": {"sim_step": 0.1226, "sim_sine": 0.0098, "exp_step": 0.1358, "exp_sine": 0.2030},
     "observer": {"sim_step": 0.1170, "sim_sine": 0.0002, "exp_step": 0.0769, "exp_sine": 0.1020},

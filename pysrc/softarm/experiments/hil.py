@@ -42,6 +42,10 @@ from softarm.control.registry import CONTROLLERS
 from softarm.errors import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RIG_FAULT, EXIT_RUN_FAILED, EXIT_USAGE,
                             exit_codes_epilog)
 
+__all__ = ["build_controller", "build_parser", "build_reference", "config_overrides", "emulated_config",
+           "EMULATOR_ACK_TIMEOUT", "EMULATOR_PORT_PLACEHOLDER", "exit_code_of", "HilOutcome", "main",
+           "REFERENCES", "run_experiment", "setup_problems", "usage_problems"]
+
 REFERENCES = ("sine", "step")
 EMULATOR_PORT_PLACEHOLDER = "emulator://pending"
 """Stands in for the ports while the configuration is checked in ``--emulator`` mode."""

@@ -36,6 +36,9 @@ from softarm.errors import ProblemsError
 from softarm.experiments.runner import run_scenario
 from softarm.experiments.scenario import Scenario
 
+__all__ = ["CONTROLLERS", "DELTAS", "main", "PLANT_N", "reproduce", "steady_state_error", "STEP_AMPLITUDE",
+           "summary_markdown", "TIP_LOADS_G"]
+
 CONTROLLERS = ("observer", "adaptive")
 """The two controllers the paper compares."""
 DELTAS = (0.5, 0.75, 1.0, 1.25, 1.5)

@@ -20,6 +20,8 @@ from softarm.cli_common import OneLineParser, fail
 from softarm.errors import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, ProblemsError,
                             exit_codes_epilog)
 
+__all__ = ["build_parser", "main", "PROG", "Progress"]
+
 PROG = "sweep.py"
 
 

@@ -16,6 +16,8 @@ from .frontend import load
 from .ode import ExplicitOde, to_ode
 from .variables import fmu_variables
 
+__all__ = ["export_fmu", "fmu_files", "model_identifier"]
+
 _TOKEN_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 
 

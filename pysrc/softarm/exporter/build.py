@@ -17,6 +17,8 @@ from pathlib import Path
 from .. import runtime
 from .errors import ExportError
 
+__all__ = ["compile_binary", "compiler_version", "FMI3_PLATFORM", "platform_folder", "PLATFORMS"]
+
 PLATFORMS = ("linux64", "win64")
 """Platforms every FMU is built for (FMI 2 names)."""
 

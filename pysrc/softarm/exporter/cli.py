@@ -25,6 +25,8 @@ from .ode import to_ode
 from .solver_settings import DEFAULT_REL_TOL
 from .staleness import compare_trees
 
+__all__ = ["build_into", "default_out", "main", "MODELS"]
+
 MODELS = {
     "SoftArm.Plant": {},
 }

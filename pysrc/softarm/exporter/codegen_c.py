@@ -18,6 +18,9 @@ import casadi as ca
 from .ode import ExplicitOde
 from .variables import FmuVariable, solver_start
 
+__all__ = ["BASELINE_INCLUDE", "c_double", "c_string", "CASADI_FILE", "casadi_sources", "model_c",
+           "model_functions"]
+
 CASADI_FILE = "model_casadi"
 """Stem of the CasADi-generated C file and header."""
 

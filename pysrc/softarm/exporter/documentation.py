@@ -13,6 +13,8 @@ import re
 from .ode import ExplicitOde
 from .variables import FmuVariable
 
+__all__ = ["IMPORTERS", "index_html", "SOLVER_BOUNDS"]
+
 
 def _row(cells) -> str:
     return "<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + "</tr>"

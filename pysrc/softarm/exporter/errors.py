@@ -1,5 +1,7 @@
 """The one exception the exporter raises for models it cannot export."""
 
+__all__ = ["ExportError"]
+
 
 class ExportError(Exception):
     """A model the exporter does not support, or a failed build step.

@@ -25,6 +25,8 @@ from . import pymoca_workarounds as workarounds
 from .errors import ExportError
 from .unsupported import check_supported
 
+__all__ = ["FlatModel", "library_files", "load", "parse_library", "source_hash", "Variable"]
+
 
 @dataclass
 class Variable:

@@ -19,6 +19,8 @@ from .ode import ExplicitOde
 from .units import BASE_UNITS, base_units
 from .variables import FmuVariable
 
+__all__ = ["display_factor", "GENERATION_TOOL", "model_description", "VENDOR"]
+
 GENERATION_TOOL = f"softarm.exporter (pymoca {pymoca.__version__}, CasADi {ca.__version__})"
 VENDOR = "softarm.exporter"
 

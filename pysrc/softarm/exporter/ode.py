@@ -20,6 +20,8 @@ import numpy as np
 from .errors import ExportError
 from .frontend import FlatModel, Variable
 
+__all__ = ["bound_checks", "ExplicitOde", "to_ode"]
+
 
 @dataclass
 class ExplicitOde:

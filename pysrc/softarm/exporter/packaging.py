@@ -10,6 +10,8 @@ from __future__ import annotations
 import zipfile
 from pathlib import Path
 
+__all__ = ["read_fmu", "write_fmu"]
+
 _EPOCH = (1980, 1, 1, 0, 0, 0)
 
 

@@ -58,6 +58,11 @@ from pymoca import ast, parser
 
 from .errors import ExportError
 
+__all__ = ["alias_modifier_references", "ALIAS_PREFIX", "CHECK_PREFIX", "demote_short_connectors",
+           "extract_asserts", "find_class", "indexed_modifier_references", "inline_derived_types",
+           "operator_name", "parse_text", "resolve_class", "short_connector_prefixes",
+           "strip_event_operators", "top_level_causality"]
+
 CHECK_PREFIX = "__softarm_check_"
 """Name prefix of the auxiliary variables that carry assert conditions."""
 ALIAS_PREFIX = "__softarm_alias_"

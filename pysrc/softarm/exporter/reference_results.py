@@ -13,6 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ["input_signal", "read_csv", "reference_files", "SINE_AMPLITUDE", "SINE_FREQUENCY", "SINE_START",
+           "START_TIME", "STEP_MOMENT", "STEP_SIZE", "STOP_TIME"]
+
 START_TIME = 0.0
 STOP_TIME = 20.0
 STEP_SIZE = 0.01

@@ -8,6 +8,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+__all__ = ["ABS_TOL_MAX", "ABS_TOL_MIN", "DEFAULT_REL_TOL", "ENUM_NAMES", "FIXED_STEP_MIN", "MAX_STEPS_MAX",
+           "REL_TOL_MAX", "REL_TOL_MIN", "solver_settings", "SolverSetting"]
+
 
 class SolverSetting(NamedTuple):
     """One setting of the embedded integrator."""

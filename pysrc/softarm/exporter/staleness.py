@@ -17,6 +17,8 @@ import numpy as np
 from .packaging import read_fmu
 from .reference_results import read_csv
 
+__all__ = ["compare_csv", "compare_fmu", "compare_trees", "CSV_ATOL", "CSV_RTOL"]
+
 CSV_ATOL = 1e-9
 CSV_RTOL = 1e-9
 

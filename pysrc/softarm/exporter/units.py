@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 import re
 
+__all__ = ["BASE_UNITS", "base_units", "UnitError"]
+
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 """The FMI BaseUnit attributes, in the order FMI lists them."""
 

@@ -15,6 +15,8 @@ from pymoca import ast
 from .errors import ExportError
 from .pymoca_workarounds import operator_name
 
+__all__ = ["check_supported", "STATE_EVENT_POLICIES"]
+
 _EVENT_OPERATORS = {"pre", "edge", "change", "sample", "reinit", "initial",
                     "terminal", "delay", "spatialDistribution", "cardinality",
                     "homotopy", "semiLinear"}

@@ -16,6 +16,8 @@ import casadi as ca
 from .ode import ExplicitOde
 from .solver_settings import DEFAULT_REL_TOL, solver_settings
 
+__all__ = ["fmu_variables", "FmuVariable", "KINDS", "solver_start"]
+
 KINDS = ("MODEL_TIME", "MODEL_PARAMETER", "MODEL_STATE", "MODEL_DERIVATIVE",
          "MODEL_INPUT", "MODEL_OUTPUT", "MODEL_SOLVER")
 """``ModelVarKind`` of model.h, by value."""

@@ -23,6 +23,8 @@ import numpy as np
 
 from softarm.errors import EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, ProblemsError, exit_codes_epilog
 
+__all__ = ["build_parser", "DEFAULT_FREE", "identify", "main", "PROG", "summary_of", "write_outputs"]
+
 PROG = "identify.py"
 DEFAULT_FREE = ("k1", "k2", "k3", "k4", "k5", "k6", "D", "alpha", "beta", "gamma", "n")
 """Estimated by default: everything but the normalisation (A) and the geometry."""

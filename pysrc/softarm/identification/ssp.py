@@ -9,7 +9,6 @@ for tools that load a system rather than a bare parameter set.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Mapping
 from xml.sax.saxutils import quoteattr

@@ -10,6 +10,8 @@ same, so co-simulation and hardware-in-the-loop share every line of it.
 
 from typing import NamedTuple, Protocol, Tuple, runtime_checkable
 
+__all__ = ["Plant", "PlantError", "PlantSample"]
+
 
 class PlantSample(NamedTuple):
     """One sample of the plant at time ``t``."""

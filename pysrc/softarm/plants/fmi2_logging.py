@@ -18,6 +18,8 @@ from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYP
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.logging import addLoggerProxy
 
+__all__ = ["callbacks_for", "release"]
+
 Sink = Callable[[int, bytes], None]
 
 _SINKS: Dict[int, Sink] = {}

@@ -23,6 +23,9 @@ from softarm.plants import fmi2_logging
 from softarm.errors import ProblemsError
 from softarm.plants.base import PlantError, PlantSample
 
+__all__ = ["FmuError", "FmuPlant", "FmuStartError", "INPUTS", "MAX_MESSAGES", "OUTPUTS", "parse_bool",
+           "PlantConfigError", "TIP_LOAD_DIRECTIONS"]
+
 INPUTS = ("u", "tau_ext", "F_tip_x", "F_tip_y")
 OUTPUTS = ("q", "qd", "z")
 _REAL_TYPES = ("Real", "Float64", "Float32")

@@ -26,6 +26,8 @@ from softarm.errors import ProblemsError
 from softarm.rig.config import (P_MAX_HARDWARE, RigConfig, balance_problems, check_values,  # noqa: F401
                                 offset_problems)
 
+__all__ = ["Actuation", "ChamberGeometry", "SlewRateLimiter"]
+
 
 class ChamberGeometry:
     """Allocation of moments to the chamber pressures, without memory.

@@ -31,6 +31,11 @@ from softarm.rig.protocols.ndi import BAUD_CODES
 from softarm.schema import check_section, check_value, setting, setting_of
 from softarm.tomlcompat import tomllib
 
+__all__ = ["apply_overrides", "balance_problems", "CalibrationConfig", "check_values", "ConfigError",
+           "ControllerConfig", "EmulatorConfig", "FilterConfig", "LimitsConfig", "load_config",
+           "offset_problems", "P_MAX_HARDWARE", "PortsConfig", "RatesConfig", "RigConfig", "TrackerConfig",
+           "validate_config"]
+
 P_MAX_HARDWARE = 2.5
 """Rating of the regulators and chambers [bar]; no configuration may exceed it."""
 

@@ -33,6 +33,10 @@ from typing import NamedTuple, Sequence, Tuple
 
 import numpy as np
 
+__all__ = ["bending_angle", "bending_angles", "bending_plane", "BendingAngles", "conjugate",
+           "from_axis_angle", "mean_orientation", "multiply", "normalized", "rest_pose_stats",
+           "RestPoseStats", "rotate", "sensor_quaternion"]
+
 Quaternion = Tuple[float, float, float, float]
 
 

@@ -32,6 +32,8 @@ from typing import Callable, Dict, NamedTuple, Optional
 
 import numpy as np
 
+__all__ = ["Pacer", "PacingStats", "Tick"]
+
 
 class Tick(NamedTuple):
     """What :meth:`Pacer.wait` returns."""

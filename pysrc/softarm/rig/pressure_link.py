@@ -28,6 +28,8 @@ from softarm.errors import Problem, ProblemsError
 from softarm.rig.config import RigConfig, check_values
 from softarm.rig.protocols.pressure import DeviceState, ErrorCode, Frame, MessageType, VentReason
 
+__all__ = ["Ack", "DeviceInfo", "MAX_READ", "PressureLink", "PressureLinkError"]
+
 _HINT_WIRE = ("check the cable, the port name, that the baud rate matches the firmware's, "
               "and that nothing else has the port open")
 

@@ -19,6 +19,9 @@ import gc
 import os
 from typing import Iterator, Optional
 
+__all__ = ["current_policy", "DEFAULT_PRIORITY", "enable_realtime", "frozen_heap", "LOOP_PRIORITY_BOOST",
+           "raise_loop_priority"]
+
 DEFAULT_PRIORITY = 20
 """``SCHED_FIFO`` priority (1-99); above normal tasks, below kernel IRQ threads (50)."""
 

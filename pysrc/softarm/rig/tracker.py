@@ -44,6 +44,9 @@ from softarm.rig.protocols import ndi
 from softarm.schema import check_fields, same_as, setting
 from .tracker_backends import BackendError, NdicapiBackend, SerialBackend
 
+__all__ = ["AuroraTracker", "CHECK_LINK", "CHECK_SENSOR", "CLOCK_DRIFT", "FrameClock", "FrameStatus",
+           "PollStats", "TrackerError", "TrackerFrame", "TrackerSettings"]
+
 CHECK_LINK = ("check that the Aurora System Control Unit is switched on, that the serial/USB cable "
               "is plugged in, and that the configured port is the tracker's")
 CHECK_SENSOR = ("check that the sensor is plugged into the System Control Unit, that the field "

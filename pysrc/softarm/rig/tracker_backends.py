@@ -22,6 +22,8 @@ from typing import Callable, List, Optional, Tuple
 
 from softarm.rig.protocols import ndi
 
+__all__ = ["BackendError", "NdicapiBackend", "QUIET_LINE", "rom_chunks", "SerialBackend", "TOOL_REQUEST"]
+
 QUIET_LINE = 0.02
 """Silence [s] after which a partial reply is taken as corrupted (a 100-byte reply
 takes 9 ms at 115200 baud)."""

@@ -38,6 +38,9 @@ from typing import NamedTuple, Optional, Tuple
 
 import numpy as np
 
+__all__ = ["alpha_beta_noise_ratios", "alpha_beta_poles", "alpha_beta_problems", "AlphaBetaFilter",
+           "Estimate", "KalmanVelocityFilter", "make_estimator"]
+
 
 class Estimate(NamedTuple):
     """Estimated angle [rad] and angular velocity [rad/s] at one time."""

@@ -22,6 +22,8 @@ import signal
 import sys
 from array import array
 
+__all__ = ["main", "write_stream"]
+
 _BLOCK_ROWS = 4096
 
 

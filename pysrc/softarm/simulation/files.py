@@ -22,6 +22,8 @@ import numpy as np
 
 from softarm.simulation.recorder import csv_header, format_row
 
+__all__ = ["atomic_write", "finite_or_none", "sha256_of", "write_csv", "write_json"]
+
 PathLike = Union[str, os.PathLike]
 
 _UMASK = os.umask(0o022)

@@ -25,6 +25,8 @@ import time
 
 from softarm.simulation.recorder import Recorder, format_row
 
+__all__ = ["LiveRecorder"]
+
 
 class LiveRecorder(Recorder):
     """A :class:`~softarm.simulation.recorder.Recorder` whose file I/O runs in a writer thread.

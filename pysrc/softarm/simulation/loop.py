@@ -39,6 +39,9 @@ from softarm.plants.base import Plant, PlantError
 from softarm.simulation.metrics import Metrics, compute_metrics
 from softarm.simulation.recorder import BASE_COLUMNS, Recorder
 
+__all__ = ["COMPLETED", "CONTROLLER_ERROR", "ERROR", "hold_steps", "INTERRUPTED", "PLANT_ERROR",
+           "reference_function", "run_loop", "RunResult", "step_count", "STOP_REASONS"]
+
 COMPLETED = "completed"
 PLANT_ERROR = "plant_error"
 CONTROLLER_ERROR = "controller_error"

@@ -9,6 +9,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+__all__ = ["compute_metrics", "Metrics", "SETTLING_BAND", "settling_time"]
+
 SETTLING_BAND = 0.02
 """Settling band: 2 % of the reference's largest magnitude over the run."""
 

@@ -13,6 +13,8 @@ from matplotlib.figure import Figure
 
 from softarm.simulation.files import atomic_write
 
+__all__ = ["elastic_moment", "plot_comparison", "plot_run", "save_figure"]
+
 
 def elastic_moment(q, z, parameters: Mapping) -> np.ndarray:
     """``alpha*K(q)*q + (1-alpha)*K(q)*z`` [N m] (docs/model.md section 1) from FMU parameter names.

@@ -15,6 +15,8 @@ from typing import List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+__all__ = ["BASE_COLUMNS", "csv_header", "DecimatingRecorder", "format_row", "Recorder", "StreamedRecorder"]
+
 BASE_COLUMNS: Tuple[str, ...] = ("t", "q_ref", "q", "qd", "z", "zhat", "u", "error")
 """Columns every run records, in this order; plant ``extra_columns`` follow.
 

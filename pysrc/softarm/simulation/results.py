@@ -15,6 +15,8 @@ import numpy as np
 
 from softarm.simulation.files import PathLike, sha256_of, write_csv, write_json
 
+__all__ = ["describe", "git_commit", "run_metadata", "software_versions", "write_results"]
+
 
 def software_versions() -> Dict[str, str]:
     """Versions of the package, Python and the libraries a run depends on."""

@@ -26,6 +26,15 @@ import re
 import struct
 from typing import Iterable, List, NamedTuple, Optional, Sequence, Tuple
 
+__all__ = ["BAUD_CODES", "BX_HEADER_SIZE", "BX_START", "CODE_FOR_BAUD", "comm_args", "Command", "CR",
+           "crc16", "decode_bx", "decode_phsr", "decode_reply", "decode_tx", "encode_bx", "encode_command",
+           "encode_error", "encode_phsr", "encode_reply", "encode_tx", "ERROR_MESSAGES", "HANDLE_DISABLED",
+           "HANDLE_MISSING", "HANDLE_VALID", "HandleState", "missing_transform", "NdiDeviceError",
+           "NdiProtocolError", "OKAY", "parse_comm_args", "parse_command", "parse_handle", "PHSR_ALL",
+           "PHSR_ENABLED", "PHSR_TO_ENABLE", "PHSR_TO_FREE", "PHSR_TO_INITIALIZE", "PORT_ENABLED",
+           "PORT_INITIALIZED", "PORT_OCCUPIED", "PORT_OUT_OF_VOLUME", "PORT_PARTIALLY_OUT_OF_VOLUME",
+           "REPLY_ALL_TRANSFORMS", "REPLY_TRANSFORMS", "RESET", "split_reply", "ToolTransform"]
+
 CR = b"\r"
 BX_START = b"\xc4\xa5"
 BX_HEADER_SIZE = 6

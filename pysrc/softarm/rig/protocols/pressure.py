@@ -27,6 +27,11 @@ from typing import List, Optional, Sequence, Tuple
 
 from cobs import cobs as _cobs
 
+__all__ = ["ACK_TYPES", "bar_to_mbar", "BODY_SIZES", "cobs_decode", "cobs_encode", "crc16", "decode_payload",
+           "DELIMITER", "DeviceState", "encode", "encode_frame", "ErrorCode", "Frame", "FrameDecoder",
+           "FrameError", "MAX_FRAME_BYTES", "mbar_to_bar", "MessageType", "PROTOCOL_VERSION",
+           "SEQ_UNSOLICITED", "UnknownTypeError", "VentReason"]
+
 PROTOCOL_VERSION = 1
 """Protocol version spoken by this host; HELLO replies must match it."""
 

@@ -2,6 +2,7 @@
 
 import csv
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -9,6 +10,9 @@ import time
 from pathlib import Path
 
 from support import REPO_ROOT
+
+# The dask command line of this environment (a venv's bin/ need not be on PATH).
+DASK = shutil.which("dask", path=os.path.dirname(sys.executable)) or shutil.which("dask") or "dask"
 
 SWEEP = REPO_ROOT / "scripts" / "sweep.py"
 
@@ -48,7 +52,7 @@ class DaskProcesses:
         self.procs = []
         self.workers = []
         env = subprocess_env()
-        self.procs.append(self._start(["dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
+        self.procs.append(self._start([DASK, "scheduler", "--host", "127.0.0.1", "--port", "0",
                                        "--no-dashboard", "--scheduler-file", str(self.scheduler_file)],
                                       env, "scheduler"))
         deadline = time.monotonic() + 60
@@ -58,7 +62,7 @@ class DaskProcesses:
                 raise RuntimeError("the Dask scheduler did not start: " + self.log("scheduler"))
             time.sleep(0.1)
         for i in range(workers):
-            proc = self._start(["dask", "worker", "--scheduler-file", str(self.scheduler_file),
+            proc = self._start([DASK, "worker", "--scheduler-file", str(self.scheduler_file),
                                 "--nthreads", "1", "--nworkers", "1", "--no-dashboard", "--host", "127.0.0.1",
                                 "--local-directory", str(self.folder / f"worker-{i}"), "--name", f"w{i}"],
                                env, f"worker-{i}")

@@ -39,6 +39,7 @@ from softarm.experiments.results_table import ResultsFolder, StudyTable
 from softarm.experiments.study import RunSpec, Study, load_study, rig_config, scenario_of
 
 from softarm.experiments.runner import run_scenario
+from softarm.experiments.study_rerun import rerun
 
 __all__ = ["FmuShipment", "execute", "rerun", "run_study"]
 
@@ -417,32 +418,3 @@ def connect(address: str, timeout: float = 10.0):
     if os.path.isfile(address):
         return Client(scheduler_file=address, timeout=timeout)
     return Client(address, timeout=timeout)
-
-
-def rerun(study: Study, run: int, out_dir, plots: bool = True):
-    """Re-run one run of a study alone and write its full result folder (time series, plots).
-
-    Returns ``(RunResult, metadata, files)`` of
-    :func:`~softarm.experiments.scenario.run_scenario`.
-    """
-    spec = study.run(run)
-    settings = spec.settings
-    chain = settings.get("rig_chain")
-    scenario = study.scenario(spec)
-    factory = None
-    if chain is not None:
-        from softarm.plants.fmu import FmuPlant
-        from softarm.plants.rig_chain import RigChain
-
-        def factory(scn):
-            from softarm.model import PlantParameters
-
-            physics = FmuPlant(scn.fmu_path(), step_size=settings.get("comm_step") or 1e-3,
-                               parameters=scn.plant, tip_load_g=scn.tip_load_g,
-                               tip_load_direction=scn.tip_load_direction)
-            rig = RigChain(physics, rig_config(chain, settings), float(chain["noise_rad"]),
-                           seed=spec.seed, record_truth=True)
-            rig.nominal_parameters = PlantParameters.from_fmu(scn.fmu_path())
-            return rig
-    return run_scenario(scenario, out_dir=out_dir, plots=plots, stream=False, plant_factory=factory,
-                        extra_metadata={"study": study.source, "run": spec.to_dict()})

@@ -110,7 +110,7 @@ def plot_study(table, folder, worst: int = 3) -> List[Path]:
 
 
 def _plot_worst(table, folder, count, plt) -> List[Path]:
-    from softarm.experiments.sweep import rerun
+    from softarm.experiments.study_rerun import rerun
 
     done = [r for r in table.rows if r["status"] == "completed" and math.isfinite(r["rmse"])]
     done.sort(key=lambda r: -r["rmse"])

@@ -7,7 +7,7 @@ stdin/stdout pipes (length-prefixed pickles of ``(method, args)``; replies
 requests and only this worker writes replies, so both ends trust the pickles.
 If the worker dies (ndicapi segfaulted on a reply, see
 ``docs/tracker.md``), the host's next read gets end-of-file and the call
-raises a ``"crashed"`` :class:`~softarm.rig.tracker_backends.BackendError`
+raises a ``"crashed"`` :class:`~softarm.rig.tracker_common.BackendError`
 naming the signal.
 """
 
@@ -65,7 +65,7 @@ class WorkerClient:
 
     def call(self, method: str, *args):
         """Run ``method`` in the worker and return its value; raise its BackendError."""
-        from .tracker_backends import BackendError
+        from .tracker_common import BackendError
 
         with self._lock:
             if self._dead:
@@ -129,7 +129,7 @@ class NdicapiSession:
 
     def open(self, settings) -> None:
         """``ndiOpen`` the configured device path."""
-        from .tracker_backends import BackendError
+        from .tracker_common import BackendError
 
         self.settings = settings
         try:
@@ -143,7 +143,7 @@ class NdicapiSession:
             raise BackendError("vanished", f"ndicapi cannot open {settings.port!r}")
 
     def _command(self, text: str):
-        from .tracker_backends import BackendError
+        from .tracker_common import BackendError
 
         try:
             reply = self._ndicapy.ndiCommand(self._device, text)
@@ -160,7 +160,7 @@ class NdicapiSession:
     def handshake(self) -> Tuple[str, List[int]]:
         """Same sequence as the pyserial backend's handshake, through ndicapi."""
         from softarm.rig.protocols import ndi
-        from .tracker_backends import BackendError, TOOL_REQUEST, rom_chunks
+        from .tracker_common import BackendError, TOOL_REQUEST, rom_chunks
 
         api = self._ndicapy
         try:
@@ -197,7 +197,7 @@ class NdicapiSession:
 
     def _reset_and_init(self) -> None:
         """Serial break, RESET, INIT (ndicapi's ndiRESET waits up to 5 s for RESET)."""
-        from .tracker_backends import BackendError
+        from .tracker_common import BackendError
 
         try:
             self._ndicapy.ndiRESET(self._device)
@@ -258,7 +258,7 @@ class NdicapiSession:
 
 def serve(stdin=None, stdout=None) -> None:
     """Answer calls until the host closes the pipe."""
-    from .tracker_backends import BackendError
+    from .tracker_common import BackendError
 
     stdin = stdin or sys.stdin.buffer
     stdout = stdout or sys.stdout.buffer

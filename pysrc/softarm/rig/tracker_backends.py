@@ -21,31 +21,13 @@ from pathlib import Path
 from typing import Callable, List, Optional, Tuple
 
 from softarm.rig.protocols import ndi
+from softarm.rig.tracker_common import TOOL_REQUEST, BackendError, rom_chunks
 
 __all__ = ["BackendError", "NdicapiBackend", "QUIET_LINE", "rom_chunks", "SerialBackend", "TOOL_REQUEST"]
 
 QUIET_LINE = 0.02
 """Silence [s] after which a partial reply is taken as corrupted (a 100-byte reply
 takes 9 ms at 115200 baud)."""
-
-TOOL_REQUEST = "*********1****"
-"""PHRQ wildcard arguments: any hardware device, system type, port; a wired tool."""
-
-
-class BackendError(RuntimeError):
-    """A backend failure; ``kind`` says what kind (see the module docstring)."""
-
-    def __init__(self, kind: str, message: str):
-        super().__init__(message)
-        self.kind = kind
-
-
-def rom_chunks(path: Path) -> List[Tuple[int, str]]:
-    """A tool definition file as PVWR chunks: (address, 128 hex digits), zero padded, at most 1 kB."""
-    data = path.read_bytes()[:1024]
-    data += bytes(-len(data) % 64)
-    return [(address, data[address:address + 64].hex().upper()) for address in range(0, len(data), 64)]
-
 
 @contextlib.contextmanager
 def _decoding(what: str):

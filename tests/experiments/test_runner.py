@@ -13,7 +13,7 @@ import pytest
 from fmpy.util import read_csv
 
 from softarm.errors import ProblemsError
-from softarm.experiments import cost, output, validity
+from softarm.experiments import cost, output, runner, validity
 from softarm.experiments.cosim import main
 from softarm.experiments.cost import estimate_cost
 from softarm.experiments.runner import run_scenario_outcome
@@ -30,6 +30,7 @@ def headless(monkeypatch):
 
 def test_a_long_run_states_its_cost_and_reports_progress(tmp_path, monkeypatch):
     monkeypatch.setattr(cost, "PROGRESS_EVERY_S", 0.0)
+    monkeypatch.setattr(runner, "PROGRESS_AFTER_S", -1.0)  # this 1 s run counts as a long one
     lines = []
     outcome = run_scenario_outcome(Scenario(duration=1.0), out_dir=tmp_path, plots=False, report=lines.append)
     assert outcome.result.completed
@@ -128,6 +129,7 @@ def test_a_too_slow_controller_is_warned_about_before_the_run(tmp_path):
                                    plots=False, report=lines.append)
     warned = [line for line in lines if line.startswith("warning: ")]
     assert warned and "bandwidth * dt = 3.3" in warned[0]
+    assert not any(line.startswith("running ") for line in lines)  # a short run states no cost
     assert outcome.announced == 1
     from softarm.control import make_controller
 

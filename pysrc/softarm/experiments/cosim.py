@@ -110,7 +110,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             record_every=args.record_every, model=_plant_file(args.model_file))
         out = args.out if args.out is not None else Path("results") / f"{args.controller}-{args.reference}"
         outcome = run_scenario_outcome(scenario, out_dir=out, plots=not args.no_plots,
-                                       report=_reporter(scenario))
+                                       report=_report)
     except ProblemsError as exc:
         return fail(prog, exc)
     except KeyboardInterrupt:
@@ -144,20 +144,10 @@ def _plant_file(path) -> dict:
     return load_parameter_file(path)
 
 
-def _reporter(scenario: Scenario):
-    """Cost and progress lines on stderr for long runs; the interrupt notice for every run."""
-    from softarm.experiments.cost import PROGRESS_AFTER_S, STEPS_PER_SECOND
-
-    long_run = scenario.steps / STEPS_PER_SECOND > PROGRESS_AFTER_S
-
-    def report(line: str) -> None:
-        if line.startswith("warning: "):
-            print(f"softarm-cosimulate: {line}", file=sys.stderr, flush=True)
-        elif long_run or line.startswith("interrupted"):
-            print(line, file=sys.stderr, flush=True)
-
-    return report
-
+def _report(line: str) -> None:
+    """The runner's lines on stderr (it decides which a run has); warnings named as this command's."""
+    prefix = "softarm-cosimulate: " if line.startswith("warning: ") else ""
+    print(prefix + line, file=sys.stderr, flush=True)
 
 if __name__ == "__main__":
     sys.exit(main())

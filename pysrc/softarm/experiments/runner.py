@@ -118,8 +118,11 @@ def run_experiment(plant, controller, reference, duration: float, *, out_dir=Non
     warnings : list of str, optional
         Warnings found while building the run (recorded with the others).
     report : callable, optional
-        ``report(line)`` for the cost line and progress (stderr by default for
-        long runs; pass ``lambda line: None`` for silence).
+        ``report(line)`` for the cost line and progress (runs estimated longer
+        than :data:`~softarm.experiments.cost.PROGRESS_AFTER_S` only), the
+        warnings known before the run (``"warning: ..."``) and the interrupt
+        notice. By default stderr, for long runs only; pass ``lambda line:
+        None`` for silence.
     loop_context : callable, optional
         Context manager factory wrapped around the loop (the rig's frozen heap).
     sigterm_as_interrupt : bool
@@ -151,13 +154,18 @@ def run_experiment(plant, controller, reference, duration: float, *, out_dir=Non
         raise ProblemsError([Problem("", f"the run would not fit: {cost.describe()}")] + problems)
     out = None if out_dir is None else (prepare_output(out_dir) if clean_output else Path(out_dir))
     long_run = cost.seconds > PROGRESS_AFTER_S
-    say = report if report is not None else ((lambda line: print(line, file=sys.stderr, flush=True))
-                                             if long_run else (lambda line: None))
+    if report is None:  # stderr, for long runs only
+        report = (lambda line: print(line, file=sys.stderr, flush=True)) if long_run else (lambda line: None)
+
+    def say(line: str) -> None:  # the cost and progress lines: only a long run has them
+        if long_run:
+            report(line)
+
     say(f"running {cost.describe()}" + (f"; results in {out}" if out is not None else ""))
     for note in notes:
-        say(f"warning: {note}")
+        report(f"warning: {note}")
     announced = len(notes)
-    progress = Progress(duration, stream=LineStream(say)) if long_run or report is not None else None
+    progress = Progress(duration, stream=LineStream(say)) if long_run else None
 
     live = None
     if recorder is None and out is not None and stream:
@@ -183,7 +191,7 @@ def run_experiment(plant, controller, reference, duration: float, *, out_dir=Non
         with guard.deferred():
             if result.stop_reason == INTERRUPTED and out is not None:
                 series = live.name if live is not None else "timeseries.csv"
-                say(f"interrupted at t = {result.fault_time or 0:.6g} s: saving the results in {out} "
+                report(f"interrupted at t = {result.fault_time or 0:.6g} s: saving the results in {out} "
                     f"(the streamed {series} is complete; another Ctrl-C skips the plots)")
             notes += valid_range_warnings(result.data, moment_limit)
             extra = dict(base_meta, status=result.stop_reason, warnings=notes, record_every=record_every)

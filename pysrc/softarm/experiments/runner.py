@@ -36,7 +36,7 @@ from softarm.experiments.output import full_title, prepare_output, save_data, sa
 from softarm.experiments.scenario import Scenario, ScenarioError
 from softarm.experiments.validity import sample_rate_warnings, valid_range_warnings
 from softarm.simulation.loop import INTERRUPTED, RunResult, run_loop
-from softarm.simulation.recorder import BASE_COLUMNS, DecimatingRecorder, StreamedRecorder
+from softarm.simulation.recorder import BASE_COLUMNS, DecimatingRecorder, Recorder, StreamedRecorder
 
 __all__ = ["RunOutcome", "build_scenario", "run_experiment", "run_scenario", "run_scenario_outcome",
            "scenario_title"]
@@ -167,18 +167,14 @@ def run_experiment(plant, controller, reference, duration: float, *, out_dir=Non
     announced = len(notes)
     progress = Progress(duration, stream=LineStream(say)) if long_run else None
 
-    live = None
-    if recorder is None and out is not None and stream:
-        live = out / "live.csv"
-        recorder = StreamedRecorder(columns, live, record_every=record_every, on_block=progress)
-    elif recorder is not None:
-        live = getattr(recorder, "stream_path", None)
-    elif record_every > 1:
-        recorder = DecimatingRecorder(columns, record_every)
-    else:
-        from softarm.simulation.recorder import Recorder
-
-        recorder = Recorder(columns)
+    if recorder is None:
+        if out is not None and stream:
+            recorder = StreamedRecorder(columns, out / "live.csv", on_block=progress)
+        else:
+            recorder = Recorder(columns)
+        if record_every > 1:
+            recorder = DecimatingRecorder(recorder, record_every)
+    live = getattr(recorder, "stream_path", None)
     base_meta = {"status": "running", "cost": cost.__dict__, **(metadata or {})}
     if out is not None:
         write_json(out / "metadata.json", {**base_meta, "time_series": live.name if live else None})

@@ -159,10 +159,6 @@ class StreamedRecorder:
         Column names, ``t`` first.
     stream_path : path-like
         The CSV file (created; an existing file is replaced).
-    record_every : int
-        Keep one row in ``record_every`` (the first and, at :meth:`close`,
-        the last row are always kept): bounds memory and file size of long
-        runs.
     block_rows : int
         Rows per block handed to the writer.
     on_block : callable, optional
@@ -170,50 +166,36 @@ class StreamedRecorder:
         reports); must be quick.
     """
 
-    def __init__(self, columns: Sequence[str], stream_path: Union[str, os.PathLike], record_every: int = 1,
-                 block_rows: int = 4096, on_block=None):
+    def __init__(self, columns: Sequence[str], stream_path: Union[str, os.PathLike], block_rows: int = 4096,
+                 on_block=None):
         import subprocess
         import sys
 
         columns = tuple(columns)
         if not columns or columns[0] != "t" or len(set(columns)) != len(columns):
             raise ValueError(f"StreamedRecorder: columns must start with 't' and be unique, not {columns}")
-        if not (isinstance(record_every, int) and record_every >= 1):
-            raise ValueError(f"record_every must be an integer >= 1, not {record_every!r}")
         self.columns = columns
         self.stream_path = Path(stream_path)
-        self.record_every = record_every
         self._block_rows = max(1, int(block_rows))
         self._on_block = on_block
         self.rows: List[Tuple[float, ...]] = []
         self._blocks: List[np.ndarray] = []
         self._recorded = 0
-        self._skipped_last: Optional[Tuple[float, ...]] = None
-        self._countdown = 0
         # Run as a file, not a module: importing the package would cost the writer numpy's start-up.
         self._writer = subprocess.Popen(
             [sys.executable, "-S", str(Path(__file__).with_name("csv_writer.py")), str(self.stream_path),
              str(len(columns)), csv_header(columns).rstrip("\n")],
             stdin=subprocess.PIPE, start_new_session=False)
-        self.append = self._append_every if record_every > 1 else self._append_all
 
     def __len__(self) -> int:
         return self._recorded + len(self.rows)
 
-    def _append_all(self, row: Tuple[float, ...]) -> None:
+    def append(self, row: Tuple[float, ...]) -> None:
+        """Record one row (a tuple with one float per column)."""
         rows = self.rows
         rows.append(row)
         if len(rows) >= self._block_rows:
             self._hand_over()
-
-    def _append_every(self, row: Tuple[float, ...]) -> None:
-        if self._countdown:
-            self._countdown -= 1
-            self._skipped_last = row
-            return
-        self._countdown = self.record_every - 1
-        self._skipped_last = None
-        self._append_all(row)
 
     def _hand_over(self) -> None:
         if not self.rows:
@@ -234,10 +216,7 @@ class StreamedRecorder:
         return float(self._blocks[-1][-1, 0]) if self._blocks else None
 
     def close(self) -> None:
-        """Hand over the rest (the final row included), wait for the writer. Safe to call twice."""
-        if self._skipped_last is not None:
-            self.rows.append(self._skipped_last)
-            self._skipped_last = None
+        """Hand over the rest, wait for the writer. Safe to call twice."""
         self._hand_over()
         writer, self._writer = self._writer, None
         if writer is not None:
@@ -258,16 +237,27 @@ class StreamedRecorder:
 
 
 class DecimatingRecorder:
-    """In-memory recorder keeping one row in ``every`` (and the last)."""
+    """Keeps one row in ``every`` (the first, and at :meth:`close` the last) of the rows given to it.
 
-    def __init__(self, columns, every: int):
-        self._inner = Recorder(columns)
-        self.columns = self._inner.columns
+    It wraps another recorder (in memory or streamed), which records what is
+    kept: long runs stay bounded in memory and on disk.
+    """
+
+    def __init__(self, inner, every: int):
+        if not (isinstance(every, int) and every >= 1):
+            raise ValueError(f"record_every must be an integer >= 1, not {every!r}")
+        self._inner = inner
+        self.columns = inner.columns
+        self.stream_path = getattr(inner, "stream_path", None)
         self._every = every
         self._count = 0
         self._skipped = None
 
+    def __len__(self) -> int:
+        return len(self._inner)
+
     def append(self, row) -> None:
+        """Offer one row; every ``every``-th is recorded."""
         if self._count % self._every == 0:
             self._inner.append(row)
             self._skipped = None
@@ -276,13 +266,16 @@ class DecimatingRecorder:
         self._count += 1
 
     def last_time(self):
+        """Time of the latest row offered, or None before the first."""
         return self._skipped[0] if self._skipped is not None else self._inner.last_time()
 
     def close(self) -> None:
+        """Record the last row offered (a run's final sample), then close the inner recorder."""
         if self._skipped is not None:
             self._inner.append(self._skipped)
             self._skipped = None
         self._inner.close()
 
     def to_array(self):
+        """What the inner recorder holds."""
         return self._inner.to_array()

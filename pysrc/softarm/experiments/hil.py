@@ -39,8 +39,15 @@ from pathlib import Path
 from typing import Callable, List, Optional, Sequence
 
 from softarm.control.registry import CONTROLLERS
-from softarm.errors import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RIG_FAULT, EXIT_RUN_FAILED, EXIT_USAGE,
-                            exit_codes_epilog)
+from softarm.errors import (
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_RIG_FAULT,
+    EXIT_RUN_FAILED,
+    EXIT_USAGE,
+    exit_codes_epilog,
+)
+from softarm.simulation.files import finite_or_none
 
 __all__ = ["build_controller", "build_parser", "build_reference", "config_overrides", "emulated_config",
            "EMULATOR_ACK_TIMEOUT", "EMULATOR_PORT_PLACEHOLDER", "exit_code_of", "HilOutcome", "main",
@@ -174,7 +181,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     summary = outcome.summary()
     if args.json:
         # Strict JSON for other tools: NaN/inf (e.g. no settling time) become null.
-        print(json.dumps(_finite_or_none(summary), allow_nan=False), flush=True)
+        print(json.dumps(finite_or_none(summary), allow_nan=False), flush=True)
     else:
         print(outcome.text_report(), flush=True)
     return outcome.exit_code
@@ -189,14 +196,6 @@ def setup_problems(args: argparse.Namespace, config) -> List[str]:
     from softarm.rig.ports import port_problems
 
     return [str(p) for p in port_problems(config.ports.pressure_port, config.ports.tracker_port)]
-
-
-def _finite_or_none(value):
-    if isinstance(value, dict):
-        return {k: _finite_or_none(v) for k, v in value.items()}
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def build_controller(name: str, config):

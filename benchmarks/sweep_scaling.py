@@ -27,7 +27,9 @@ Prints (``--json``: one JSON object):
   ``--workers`` (skip with ``--no-montecarlo``).
 
 Loop figures are the best of ``--repeat`` runs (best-of filters out the
-other processes on a shared machine); throughput figures are single runs.
+other processes on a shared machine); throughput figures are the best of ``--throughput-repeat``
+rounds, each executor in turn within a round; worker set-up (FMU shipped,
+first instance built) is not in the rate.
 """
 
 import argparse
@@ -181,52 +183,45 @@ Delta = {{scales = ["plant.A", "plant.beta", "plant.gamma"], dist = "uniform", l
 """
 
 
-def _local_cluster(n: int):
-    """A local cluster as scripts/sweep.py starts it (workers' MALLOC_TRIM_THRESHOLD_ included)."""
-    import dask
-    from distributed import LocalCluster
-
-    from softarm.experiments.sweep import WORKER_MALLOC_TRIM_THRESHOLD
-
-    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_":
-                          WORKER_MALLOC_TRIM_THRESHOLD}):
-        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                            dashboard_address="127.0.0.1:0")
-
-
-def throughput(runs: int, duration: float, remote: bool) -> dict:
+def throughput(runs: int, duration: float, remote: bool, repeat: int) -> dict:
+    """Runs/s of each executor, best of ``repeat`` rounds (serial, local 1, local 2 in turn)."""
     from distributed import Client
 
     from softarm.experiments.study import parse_study
-    from softarm.experiments.sweep import run_study
+    from softarm.experiments.sweep import local_cluster, run_study
 
     study = parse_study(THROUGHPUT_STUDY.format(runs=runs, duration=duration), source="throughput.toml")
-    out = {"runs": runs, "duration_s": duration}
-    table = run_study(study, serial=True, plots=False)
-    out["serial_runs_per_s"] = table.executed / table.running_time_s
-    reference = [(r["run"], r["rmse"]) for r in table.rows]
-    for n in (1, 2):
-        with _local_cluster(n) as cluster, Client(cluster) as client:
-            client.wait_for_workers(n)
-            table = run_study(study, client=client, plots=False)
-        assert [(r["run"], r["rmse"]) for r in table.rows] == reference, "rows differ from serial"
-        out[f"local_{n}_runs_per_s"] = table.executed / table.running_time_s
+    out = {"runs": runs, "duration_s": duration, "rounds": repeat}
+    reference = None
+    for _ in range(repeat):
+        table = run_study(study, serial=True, plots=False)
+        best(out, "serial_runs_per_s", table.executed / table.running_time_s)
+        reference = [(r["run"], r["rmse"]) for r in table.rows]
+        for n in (1, 2):
+            with local_cluster(n) as cluster, Client(cluster) as client:
+                client.wait_for_workers(n)
+                table = run_study(study, client=client, plots=False)
+            assert [(r["run"], r["rmse"]) for r in table.rows] == reference, "rows differ from serial"
+            best(out, f"local_{n}_runs_per_s", table.executed / table.running_time_s)
     if remote:
         out["remote_2_runs_per_s"] = remote_throughput(study, reference)
     out["speedup_local_2_over_serial"] = out["local_2_runs_per_s"] / out["serial_runs_per_s"]
     return out
 
 
+def best(out: dict, key: str, value: float) -> None:
+    out[key] = max(out.get(key, 0.0), value)
+
+
 def remote_throughput(study, reference) -> float:
     from distributed import Client
 
-    from softarm.experiments.sweep import WORKER_MALLOC_TRIM_THRESHOLD, run_study
+    from softarm.experiments.sweep import run_study, worker_config_yaml
 
     with tempfile.TemporaryDirectory() as folder:
         # The workers' Dask configuration, as docs/sweeps.md recommends.
         config = Path(folder) / "dask.yaml"
-        config.write_text("distributed:\n  nanny:\n    pre-spawn-environ:\n"
-                          f"      MALLOC_TRIM_THRESHOLD_: {WORKER_MALLOC_TRIM_THRESHOLD}\n")
+        config.write_text(worker_config_yaml())
         env = dict(os.environ, DASK_CONFIG=str(config),
                    PYTHONPATH=os.pathsep.join([str(REPO / "pysrc"), os.environ.get("PYTHONPATH", "")]))
         sched_file = Path(folder) / "scheduler.json"
@@ -257,11 +252,11 @@ def montecarlo(workers: int) -> dict:
     from distributed import Client
 
     from softarm.experiments.study import load_study
-    from softarm.experiments.sweep import run_study
+    from softarm.experiments.sweep import local_cluster, run_study
 
     study = load_study(REPO / "examples" / "studies" / "figure5_montecarlo.toml")
     start = time.perf_counter()
-    with _local_cluster(workers) as cluster, Client(cluster) as client:
+    with local_cluster(workers) as cluster, Client(cluster) as client:
         with tempfile.TemporaryDirectory() as folder:
             table = run_study(study, client=client, out_dir=Path(folder) / "mc", plots=False)
             summary = table.summary()
@@ -285,6 +280,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--repeat", type=int, default=5, help="best of this many loop runs (default 5)")
+    parser.add_argument("--throughput-repeat", type=int, default=2,
+                        help="best of this many rounds of the throughput study (default 2)")
     parser.add_argument("--runs", type=int, default=200, help="runs of the throughput study (default 200)")
     parser.add_argument("--duration", type=float, default=5.0,
                         help="simulated seconds per throughput run (default 5)")
@@ -306,7 +303,8 @@ def main(argv=None) -> int:
         report["loop"]["fraction_of_floor"] = loop["sim_s_per_wall_s"] / report["floor"]["sim_s_per_wall_s"]
         report["overhead"] = overhead(20.0, max(1, args.repeat // 2))
     if args.only in (None, "throughput"):
-        report["throughput"] = throughput(args.runs, args.duration, remote=not args.no_remote)
+        report["throughput"] = throughput(args.runs, args.duration, remote=not args.no_remote,
+                                          repeat=args.throughput_repeat)
     if args.only in (None, "montecarlo") and not args.no_montecarlo:
         report["montecarlo"] = montecarlo(args.workers)
     if args.json:

@@ -219,7 +219,7 @@ class StudyTable:
         self.executed = executed
         self.lost = list(lost or [])
         self.running_time_s = running_time_s
-        """Wall time from the first submitted run to the last result (no cluster start-up) [s]."""
+        """Wall time from the first submitted run to the last result (no cluster start-up, no worker set-up) [s]."""
 
     def __len__(self) -> int:
         return len(self.rows)

@@ -24,6 +24,7 @@ rest.
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import math
 import os
@@ -31,7 +32,7 @@ import threading
 import time
 import uuid
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Optional, Union
+from typing import Any, Dict, Iterable, List, Optional, Tuple, Union
 
 import numpy as np
 
@@ -41,7 +42,7 @@ from softarm.experiments.study import RunSpec, Study, load_study, rig_config, sc
 from softarm.experiments.runner import run_scenario
 from softarm.experiments.study_rerun import rerun
 
-__all__ = ["FmuShipment", "execute", "rerun", "run_study"]
+__all__ = ["FmuShipment", "batches", "execute", "execute_batch", "rerun", "run_study"]
 
 COMPLETED = "completed"
 ANGLE_LIMIT = "angle_limit"
@@ -51,8 +52,10 @@ INVALID = "invalid"
 
 _FMU_FILES: Dict[str, str] = {}
 """FMU content hash -> a local file with those bytes (per process)."""
-_LOCAL = threading.local()
-"""Per-thread cache of FmuPlant objects (FMU instance reuse), keyed by (file, step)."""
+_POOL: Dict[Tuple[str, float], List[Any]] = {}
+"""Idle FmuPlant objects per (file, step), shared by the process's threads
+(FMU instance reuse: a run borrows one, or builds one when none is idle)."""
+_POOL_LOCK = threading.Lock()
 
 try:
     from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPluginBase
@@ -63,22 +66,29 @@ except ImportError:  # pragma: no cover - dask is a core dependency
 class FmuShipment(_WorkerPluginBase):
     """Worker plugin carrying the plant FMU's bytes: written once per worker, at set-up.
 
+    Set-up also prepares the worker for its first run (the run machinery
+    imported, one FMU instance per communication step built and started), so
+    that cost is paid once per worker before any run, not inside one.
+
     Parameters
     ----------
     data : bytes
         The FMU file.
     filename : str
         Its name (kept, for messages).
+    steps : iterable of float, optional
+        Communication steps the study's runs use (an instance is prepared for each).
     """
 
-    def __init__(self, data: bytes, filename: str):
+    def __init__(self, data: bytes, filename: str, steps: Iterable[float] = ()):
         self.data = data
         self.filename = filename
+        self.steps = tuple(sorted(set(float(s) for s in steps)))
         self.sha = hashlib.sha256(data).hexdigest()
         self.name = f"softarm-fmu-{self.sha[:16]}"
 
     def setup(self, worker=None):
-        """Write the FMU into the worker's local directory (once) and register it."""
+        """Write the FMU into the worker's local directory (once), register it, prepare instances."""
         folder = Path(getattr(worker, "local_directory", None) or os.environ.get("TMPDIR", "/tmp"))
         path = folder / f"softarm-{self.sha[:16]}" / self.filename
         if not path.is_file():
@@ -87,29 +97,51 @@ class FmuShipment(_WorkerPluginBase):
             tmp.write_bytes(self.data)
             os.replace(tmp, path)
         _FMU_FILES[self.sha] = str(path)
+        for step in self.steps:
+            key = (str(path), step)
+            with _POOL_LOCK:
+                if _POOL.get(key):
+                    continue
+            plant = _new_plant(str(path), step)
+            plant.start()
+            plant.stop()  # kept: the first run resets this instance
+            _give_back(key, plant)
+        # The worker's own long-lived objects (Dask, tornado: some 70 000) out
+        # of the cyclic collector's way: the loop's per-step allocations
+        # trigger collections that would walk them (runs about 3 % faster).
+        gc.collect()
+        gc.freeze()
 
 
-def _plant(fmu_file: str, step: float):
+def _new_plant(fmu_file: str, step: float):
     from softarm.model import PlantParameters
     from softarm.plants.fmu import FmuPlant
 
-    cache = getattr(_LOCAL, "plants", None)
-    if cache is None:
-        cache = _LOCAL.plants = {}
-    key = (fmu_file, step)
-    plant = cache.get(key)
-    if plant is None:
-        plant = cache[key] = FmuPlant(fmu_file, step_size=step, reuse_instance=True)
-        # The controller's nominal model: that FMU's start values, read once.
-        plant.nominal_parameters = PlantParameters.from_fmu(fmu_file)
+    plant = FmuPlant(fmu_file, step_size=step, reuse_instance=True)
+    # The controller's nominal model: that FMU's start values, read once.
+    plant.nominal_parameters = PlantParameters.from_fmu(fmu_file)
     return plant
 
 
-class _Borrowed:
-    """A cached plant lent to one run: ``close()`` only stops it (the cache keeps it)."""
+def _borrow(fmu_file: str, step: float):
+    with _POOL_LOCK:
+        idle = _POOL.get((fmu_file, step))
+        if idle:
+            return idle.pop()
+    return _new_plant(fmu_file, step)
 
-    def __init__(self, plant):
+
+def _give_back(key: Tuple[str, float], plant) -> None:
+    with _POOL_LOCK:
+        _POOL.setdefault(key, []).append(plant)
+
+
+class _Borrowed:
+    """A pooled plant lent to one run: ``close()`` stops it and returns it to the pool."""
+
+    def __init__(self, plant, key: Tuple[str, float]):
         self._plant = plant
+        self._key = key
         self.nominal_parameters = plant.nominal_parameters
 
     def __getattr__(self, name):
@@ -117,7 +149,17 @@ class _Borrowed:
         return getattr(self._plant, name)
 
     def close(self) -> None:
-        self._plant.stop()
+        plant, self._plant = self.__dict__.get("_plant"), None
+        if plant is not None:
+            plant.stop()
+            _give_back(self._key, plant)
+
+
+def comm_step(settings: dict) -> float:
+    """The plant FMU's communication step of a run [s]."""
+    if settings.get("rig_chain") is not None:
+        return float(settings.get("comm_step") or 1e-3)
+    return float(settings.get("comm_step") or settings["dt"])
 
 
 def execute(payload: dict, fmu_sha: str, keep_timeseries: bool = False) -> dict:
@@ -148,19 +190,23 @@ def execute(payload: dict, fmu_sha: str, keep_timeseries: bool = False) -> dict:
     if fmu_file is None:
         raise RuntimeError(f"FMU {fmu_sha[:16]} was not shipped to this worker")
     chain = settings.get("rig_chain")
-    step = (settings.get("comm_step") or 1e-3) if chain is not None else (settings.get("comm_step")
-                                                                         or settings["dt"])
+    step = comm_step(settings)
     scenario = scenario_of(settings, fmu=fmu_file)
     started = time.perf_counter()
 
     def factory(scn):
-        plant = _plant(fmu_file, float(step))
-        plant.configure(scn.plant, tip_load_g=scn.tip_load_g, tip_load_direction=scn.tip_load_direction)
+        key = (fmu_file, step)
+        plant = _borrow(*key)
+        try:
+            plant.configure(scn.plant, tip_load_g=scn.tip_load_g, tip_load_direction=scn.tip_load_direction)
+        except BaseException:
+            _give_back(key, plant)
+            raise
         if chain is None:
-            return _Borrowed(plant)
+            return _Borrowed(plant, key)
         from softarm.plants.rig_chain import RigChain
 
-        rig = RigChain(_Borrowed(plant), rig_config(chain, settings), float(chain["noise_rad"]),
+        rig = RigChain(_Borrowed(plant, key), rig_config(chain, settings), float(chain["noise_rad"]),
                        seed=spec.seed, record_truth=True)
         rig.nominal_parameters = plant.nominal_parameters
         return rig
@@ -287,7 +333,7 @@ def run_study(study: Union[Study, str, os.PathLike], client=None, out_dir=None, 
     pending = [s for s in specs if s.run not in done]
     rows: Dict[int, dict] = {r: row for r, row in done.items() if only is None or r in set(only)}
     data = Path(study.fmu_path).read_bytes()
-    shipment = FmuShipment(data, Path(study.fmu_path).name)
+    shipment = FmuShipment(data, Path(study.fmu_path).name, steps={comm_step(s.settings) for s in pending})
     started = time.perf_counter()
     failed = sum(1 for r in rows.values() if r["status"] != COMPLETED)
     total = len(specs)
@@ -326,6 +372,9 @@ def run_study(study: Union[Study, str, os.PathLike], client=None, out_dir=None, 
             else:
                 executor = str(getattr(client.scheduler, "address", "remote"))
             n_workers = len(client.scheduler_info().get("workers", {}))
+            # Returns once every worker has the FMU and its instances ready:
+            # the rate counts runs, not worker set-up.
+            client.register_plugin(shipment, name=shipment.name)
             clock["runs"] = time.perf_counter()
             if progress is not None and getattr(progress, "dashboard", None) is not None:
                 progress.dashboard(_dashboard_link(client))
@@ -345,54 +394,133 @@ def run_study(study: Union[Study, str, os.PathLike], client=None, out_dir=None, 
     return table
 
 
+def execute_batch(payloads: List[dict], fmu_sha: str, keep_timeseries: bool = False) -> List[dict]:
+    """:func:`execute` for several runs in turn, in one task (see :func:`batches`)."""
+    return [execute(payload, fmu_sha, keep_timeseries) for payload in payloads]
+
+
+BATCH_SHARE = 4
+"""Guided batching: a batch takes 1/(BATCH_SHARE x workers) of the runs still unsubmitted."""
+BATCH_MAX_STEPS = 1_000_000
+"""At most this many loop steps in one batch (about 6 s of work at 1 kHz): bounds
+what a dead worker or an interrupt costs, and keeps the progress line moving."""
+
+
+def batches(specs: List[RunSpec], workers: int) -> List[List[RunSpec]]:
+    """Split runs into tasks: large batches first, single runs at the end (guided self-scheduling).
+
+    A task costs the scheduler and the client a few milliseconds of CPU, which
+    on a small machine is taken from the workers: one task per 5 s run cost
+    about 12 % of a 2-core machine (measured in the client's process with
+    psutil). Batches shrink towards the end, so the last tasks are single runs
+    and no worker idles long while another finishes.
+
+    Parameters
+    ----------
+    specs : list of RunSpec
+        The runs, in submission order.
+    workers : int
+        Workers of the cluster now.
+
+    Returns
+    -------
+    list of list of RunSpec
+        The same runs, in the same order, grouped.
+    """
+    out: List[List[RunSpec]] = []
+    share = BATCH_SHARE * max(1, workers)
+    i = 0
+    while i < len(specs):
+        settings = specs[i].settings
+        steps = max(1, round((settings.get("duration") or 20.0) / (settings.get("dt") or 1e-3)))
+        size = max(1, min(math.ceil((len(specs) - i) / share), BATCH_MAX_STEPS // steps))
+        out.append(specs[i:i + size])
+        i += size
+    return out
+
+
 def _run_on_dask(client, shipment: FmuShipment, pending: List[RunSpec], keep_timeseries: bool, finished):
     from distributed import as_completed
 
-    client.register_plugin(shipment, name=shipment.name)
     token = uuid.uuid4().hex[:8]
-    futures = [client.submit(execute, spec.to_dict(), shipment.sha, keep_timeseries,
-                             key=f"softarm-run-{spec.run}-{token}", pure=False, retries=0)
-               for spec in pending]
+    workers = len(client.scheduler_info().get("workers", {}))
+    groups = {}
+    futures = []
+    for group in batches(pending, workers):
+        key = f"softarm-runs-{group[0].run}-{group[-1].run}-{token}"
+        futures.append(client.submit(execute_batch, [spec.to_dict() for spec in group], shipment.sha,
+                                     keep_timeseries, key=key, pure=False, retries=0))
+        groups[key] = [spec.run for spec in group]
     lost = []
     try:
         for future in as_completed(futures):
             try:
-                result = future.result()
+                results = future.result()
             except Exception as exc:  # noqa: BLE001 - a lost task (KilledWorker) is reported, not written
-                lost.append({"key": future.key, "error": f"{type(exc).__name__}: {exc}"})
+                lost.extend({"run": run, "key": future.key, "error": f"{type(exc).__name__}: {exc}"}
+                            for run in groups[future.key])
                 continue
             finally:
                 future.release()
-            finished(result)
+            for result in results:
+                finished(result)
     except BaseException:
         client.cancel(futures)
         raise
     return lost
 
 
-WORKER_MALLOC_TRIM_THRESHOLD = 64 * 1024 * 1024
-"""``MALLOC_TRIM_THRESHOLD_`` of the embedded cluster's worker processes [bytes].
+WORKER_CONFIG = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 64 * 1024 * 1024,
+    "distributed.worker.profile.enabled": False,
+}
+"""Dask configuration of the embedded cluster's workers (for remote workers:
+:func:`worker_config_yaml`, docs/sweeps.md).
 
-Dask's nanny sets 65536 (memory back to the OS early); the loop allocates a
-tuple per recorded step, and with that setting a run took about 16 % longer
-(5 s runs: 75 ms against 65 ms in one process, measured twice). 64 MiB is
-glibc's own dynamic upper bound. Set it for remote workers the same way
-(docs/sweeps.md)."""
+- ``MALLOC_TRIM_THRESHOLD_``: Dask's nanny sets 65536 (memory back to the OS
+  early); the loop allocates a tuple per recorded step, and with that setting a
+  run took about 16 % longer (5 s runs: 75 ms against 65 ms in one process,
+  measured twice). 64 MiB is glibc's own dynamic upper bound.
+- ``profile.enabled``: the worker's statistical profiler takes the GIL every
+  10 ms to walk the running task's stack; without it 2 workers went from 1.75x
+  to 1.85x one serial process (200 runs of 5 s, measured twice). The
+  dashboard's profile page stays empty."""
 
 
-def _local_client(workers: Optional[int]):
+def worker_config_yaml() -> str:
+    """:data:`WORKER_CONFIG` as a Dask YAML file for ``dask worker`` (``DASK_CONFIG``)."""
+    trim = WORKER_CONFIG["distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"]
+    profile = str(WORKER_CONFIG["distributed.worker.profile.enabled"]).lower()
+    return ("distributed:\n  nanny:\n    pre-spawn-environ:\n"
+            f"      MALLOC_TRIM_THRESHOLD_: {trim}\n"
+            f"  worker:\n    profile:\n      enabled: {profile}\n")
+
+
+def local_cluster(workers: Optional[int] = None):
+    """The embedded ``LocalCluster``: processes, one thread each, :data:`WORKER_CONFIG`.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Worker processes (default: one per core).
+    """
     import logging
 
     import dask
-    from distributed import Client, LocalCluster
+    from distributed import LocalCluster
 
     n = workers or os.cpu_count() or 1
     # A free port for the scheduler's HTTP server (the dashboard when bokeh
     # is installed): the default 8787 may be taken by another cluster.
-    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_":
-                          WORKER_MALLOC_TRIM_THRESHOLD}):
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    with dask.config.set(WORKER_CONFIG):
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+
+
+def _local_client(workers: Optional[int]):
+    from distributed import Client
+
+    cluster = local_cluster(workers)
     return cluster, Client(cluster)
 
 

@@ -280,8 +280,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--repeat", type=int, default=5, help="best of this many loop runs (default 5)")
-    parser.add_argument("--throughput-repeat", type=int, default=2,
-                        help="best of this many rounds of the throughput study (default 2)")
+    parser.add_argument("--throughput-repeat", type=int, default=3,
+                        help="best of this many rounds of the throughput study (default 3)")
     parser.add_argument("--runs", type=int, default=200, help="runs of the throughput study (default 200)")
     parser.add_argument("--duration", type=float, default=5.0,
                         help="simulated seconds per throughput run (default 5)")

@@ -470,12 +470,16 @@ def _run_on_dask(client, shipment: FmuShipment, pending: List[RunSpec], keep_tim
     return lost
 
 
-WORKER_CONFIG = {
+CLUSTER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 64 * 1024 * 1024,
     "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.scheduler.work-stealing-interval": "1s",
 }
-"""Dask configuration of the embedded cluster's workers (for remote workers:
-:func:`worker_config_yaml`, docs/sweeps.md).
+"""Dask configuration of the embedded cluster (scheduler and workers; for
+remote workers: :func:`worker_config_yaml`, docs/sweeps.md).
 
 - ``MALLOC_TRIM_THRESHOLD_``: Dask's nanny sets 65536 (memory back to the OS
   early); the loop allocates a tuple per recorded step, and with that setting a
@@ -483,21 +487,29 @@ WORKER_CONFIG = {
   measured twice). 64 MiB is glibc's own dynamic upper bound.
 - ``profile.enabled``: the worker's statistical profiler takes the GIL every
   10 ms to walk the running task's stack; without it 2 workers went from 1.75x
-  to 1.85x one serial process (200 runs of 5 s, measured twice). The
-  dashboard's profile page stays empty."""
+  to 1.85x one serial process (200 runs of 5 s). The dashboard's profile page
+  stays empty.
+- The intervals: Dask's housekeeping (the 20 ms event-loop tick, monitors,
+  work stealing) cost an idle 2-worker cluster 8 % of one core, taken from
+  the runs on a 2-core machine; at these intervals 2 % (psutil, 5 s idle)."""
 
 
 def worker_config_yaml() -> str:
-    """:data:`WORKER_CONFIG` as a Dask YAML file for ``dask worker`` (``DASK_CONFIG``)."""
-    trim = WORKER_CONFIG["distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"]
-    profile = str(WORKER_CONFIG["distributed.worker.profile.enabled"]).lower()
-    return ("distributed:\n  nanny:\n    pre-spawn-environ:\n"
-            f"      MALLOC_TRIM_THRESHOLD_: {trim}\n"
-            f"  worker:\n    profile:\n      enabled: {profile}\n")
+    """:data:`CLUSTER_CONFIG` as a Dask YAML file (``DASK_CONFIG``, ``~/.config/dask/``)."""
+    tree: dict = {}
+    for dotted, value in CLUSTER_CONFIG.items():
+        head, _, leaf = dotted.rpartition(".")
+        node = tree
+        for part in head.split("."):
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    import yaml  # a dependency of dask
+
+    return yaml.safe_dump(tree, sort_keys=False, default_flow_style=False)
 
 
 def local_cluster(workers: Optional[int] = None):
-    """The embedded ``LocalCluster``: processes, one thread each, :data:`WORKER_CONFIG`.
+    """The embedded ``LocalCluster``: processes, one thread each, :data:`CLUSTER_CONFIG`.
 
     Parameters
     ----------
@@ -512,7 +524,7 @@ def local_cluster(workers: Optional[int] = None):
     n = workers or os.cpu_count() or 1
     # A free port for the scheduler's HTTP server (the dashboard when bokeh
     # is installed): the default 8787 may be taken by another cluster.
-    with dask.config.set(WORKER_CONFIG):
+    with dask.config.set(CLUSTER_CONFIG):
         return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
 

@@ -1,4 +1,4 @@
-"""How a study's runs are grouped into Dask tasks (guided self-scheduling)."""
+"""How a study is handed to Dask: runs grouped into tasks (guided self-scheduling), pooled plants, cluster configuration."""
 
 from softarm.experiments import sweep
 from softarm.experiments.study import parse_study
@@ -47,3 +47,19 @@ def test_a_pooled_plant_is_lent_once_and_comes_back(tmp_path):
     assert sweep._borrow(*key) is first
     for plant in (first, second):
         plant.close()
+
+
+def test_the_documented_cluster_configuration_is_the_embedded_clusters():
+    import dask
+    import yaml
+
+    from softarm.paths import checkout_root
+
+    text = sweep.worker_config_yaml()
+    with dask.config.set(yaml.safe_load(text)):
+        for key, value in sweep.CLUSTER_CONFIG.items():
+            got = dask.config.get(key)
+            assert got == value, key
+    # docs/sweeps.md shows the same file (a user's cluster gets what the embedded one has).
+    docs = (checkout_root() / "docs" / "sweeps.md").read_text()
+    assert "```yaml\n" + text + "```" in docs

@@ -115,3 +115,59 @@ def test_cosimulate_designs_the_controller_on_the_model_file(tmp_path):
                            "observer", "--reference", "sine", "--model-file", str(bad), "--out", str(out)],
                           capture_output=True, text=True, env=_env())
     assert done.returncode == 2 and "model:" in done.stderr and "alpha" in done.stderr
+
+
+STUDY_WITH_FILES = """\
+seed = 1
+[scenario]
+controller = "observer"
+duration = 1.0
+plant_file = "identified.toml"
+model_file = "identified.toml"
+[scenario.plant]
+D = 3.0e-5
+"""
+
+
+def test_a_study_takes_parameter_files_from_the_file_and_from_the_command_line(tmp_path):
+    import json
+
+    from softarm.experiments.study import StudyError, load_study, parse_study
+
+    write_parameter_file(tmp_path / "identified.toml", VALUES)
+    (tmp_path / "study.toml").write_text(STUDY_WITH_FILES)
+    study = load_study(tmp_path / "study.toml")
+    settings = study.runs()[0].settings
+    # The file's values, [scenario.plant] winning over it (D), and the model from the file alone.
+    assert settings["plant"] == {**VALUES, "D": 3.0e-5}
+    assert settings["model"] == VALUES
+    assert study.parameter_files["plant_file"] == str((tmp_path / "identified.toml").resolve())
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[parameters]\nalpha = true\nfoo = 1\n")
+    with pytest.raises(StudyError) as info:
+        parse_study(STUDY_WITH_FILES.replace('plant_file = "identified.toml"', 'plant_file = "bad.toml"')
+                    .replace('model_file = "identified.toml"', 'model_file = "missing.toml"'),
+                    base_dir=tmp_path)
+    where = [p.location for p in info.value.problems]
+    assert where.count("study.toml: scenario.plant_file") == 2 and "study.toml: scenario.model_file" in where
+
+    # The command line: --plant-file/--model-file replace the study's; one run equals cosimulate's, bitwise.
+    (tmp_path / "plain.toml").write_text('seed = 1\n[scenario]\ncontroller = "observer"\nduration = 1.0\n')
+    done = subprocess.run([sys.executable, str(REPO_ROOT / "scripts" / "sweep.py"), str(tmp_path / "plain.toml"),
+                           "--serial", "--no-plots", "--json", "--out", str(tmp_path / "sweep"),
+                           "--plant-file", str(tmp_path / "identified.toml"),
+                           "--model-file", str(tmp_path / "identified.toml")],
+                          capture_output=True, text=True, env=_env(), timeout=300)
+    assert done.returncode == 0, done.stderr
+    meta = json.loads((tmp_path / "sweep" / "study.json").read_text())
+    assert set(meta["parameter_files"]) == {"plant_file", "model_file"}
+    rows = (tmp_path / "sweep" / "runs.csv").read_text().splitlines()
+    header, row = rows[0].split(","), rows[1].split(",")
+    sweep_rmse = float(row[header.index("rmse")])
+    done = subprocess.run([sys.executable, str(REPO_ROOT / "scripts" / "cosimulate.py"), "--controller", "observer", "--reference", "sine",
+                           "--duration", "1", "--plant-file", str(tmp_path / "identified.toml"),
+                           "--model-file", str(tmp_path / "identified.toml"), "--out", str(tmp_path / "cosim"),
+                           "--no-plots", "--json"], capture_output=True, text=True, env=_env(), timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["rmse"] == sweep_rmse

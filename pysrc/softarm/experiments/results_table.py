@@ -10,7 +10,8 @@ Output folder of a study (``out_dir``):
   (every bit kept).
 - ``runs.json`` (the same rows), ``runs.parquet`` when pyarrow is installed;
 - ``study.toml`` (a copy of the file) and ``study.json`` (its fingerprint,
-  which ``resume`` checks, the run count and the columns);
+  which ``resume`` checks, the run count, the columns, and the parameter
+  files read with their sha256);
 - ``summary.json``: per metric over the completed runs mean, std, min, max,
   p5/p50/p95, and the same grouped by each varied grid input;
 - ``plots/`` (:mod:`softarm.experiments.sweep_plots`), and with
@@ -20,6 +21,7 @@ Output folder of a study (``out_dir``):
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
@@ -121,8 +123,12 @@ class ResultsFolder:
         self.path.mkdir(parents=True, exist_ok=True)
         self._done = read_runs_csv(self.runs_csv, study) if resume else {}
         atomic_write(self.path / "study.toml", lambda f: f.write(study.text))
+        # The parameter files' values are in the fingerprint; their paths and
+        # hashes say where they came from (study.toml may not name them).
+        files = {key: {"path": path, "sha256": hashlib.sha256(Path(path).read_bytes()).hexdigest()}
+                 for key, path in study.parameter_files.items()}
         write_json(meta, {"fingerprint": fingerprint, "source": study.source, "runs": len(study.runs()),
-                          "columns": self.columns, "inputs": study.input_names})
+                          "columns": self.columns, "inputs": study.input_names, "parameter_files": files})
         # Rewrite what survived (dropping a torn line), then append from there.
         text = _line(dict(zip(self.columns, self.columns)), self.columns)
         text += "".join(_line(self._done[r], self.columns) for r in sorted(self._done))

@@ -76,6 +76,10 @@ SCALAR_KEYS = {
 }
 """The scalar ``[scenario]`` keys (the Scenario fields), their types and defaults."""
 TABLE_KEYS = ("plant", "gains", "model", "rig_chain")
+FILE_KEYS = {"plant_file": "plant", "model_file": "model"}
+"""``[scenario]`` keys naming a parameter file (``softarm-identify``'s
+``identified.toml``) and the table its values go under; the table's own
+entries win over the file's (as ``--plant`` over ``--plant-file``)."""
 
 CHAIN_KEYS = {
     "tracker_hz": ("rates.tracker_hz", 40.0),
@@ -199,6 +203,8 @@ class Study:
     name: str = ""
     description: str = ""
     fmu_path: Optional[Path] = None
+    parameter_files: Dict[str, str] = field(default_factory=dict)
+    """``plant_file`` / ``model_file`` -> the parameter file read (absolute path)."""
     """The plant FMU (resolved; the committed FMI 2.0 plant by default)."""
     _runs: Optional[List[RunSpec]] = field(default=None, repr=False)
 
@@ -314,8 +320,11 @@ def _set(settings: Dict[str, Any], target: str, value) -> None:
 # -- loading and checking --------------------------------------------------
 
 
-def load_study(path: Union[str, os.PathLike]) -> Study:
+def load_study(path: Union[str, os.PathLike], files: Optional[Mapping[str, Any]] = None) -> Study:
     """Read and check a study file.
+
+    ``files`` (``{"plant_file": path, "model_file": path}``, paths as given on
+    a command line) replaces those ``[scenario]`` keys of the file.
 
     Raises
     ------
@@ -332,11 +341,16 @@ def load_study(path: Union[str, os.PathLike]) -> Study:
         raise StudyError([Problem(str(path), "file not found")], f"study {path}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise StudyError([Problem(str(path), f"cannot be read: {exc}")], f"study {path}") from None
-    return parse_study(text, source=path.name, base_dir=path.parent)
+    return parse_study(text, source=path.name, base_dir=path.parent, files=files)
 
 
-def parse_study(text: str, source: str = "study.toml", base_dir: Union[str, os.PathLike] = ".") -> Study:
-    """Check a study given as TOML text; relative FMU paths are taken from ``base_dir``."""
+def parse_study(text: str, source: str = "study.toml", base_dir: Union[str, os.PathLike] = ".",
+                files: Optional[Mapping[str, Any]] = None) -> Study:
+    """Check a study given as TOML text; relative FMU and parameter-file paths are taken from ``base_dir``.
+
+    ``files``: as in :func:`load_study` (absolute paths, or relative to the
+    working directory).
+    """
     problems: List[Problem] = []
     here = f"study {source}"
     try:
@@ -344,6 +358,13 @@ def parse_study(text: str, source: str = "study.toml", base_dir: Union[str, os.P
     except tomllib.TOMLDecodeError as exc:
         raise StudyError([Problem(source, f"is not valid TOML: {exc}")], here) from None
     checker = _Checker(source, problems)
+    for key, value in (files or {}).items():
+        if key not in FILE_KEYS:
+            raise ValueError(f"files: {key!r} is not one of {', '.join(FILE_KEYS)}")
+        if value is not None:
+            scenario = data.setdefault("scenario", {})
+            if isinstance(scenario, dict):
+                scenario[key] = str(Path(value).resolve())
     study = checker.study(data, Path(base_dir), text)
     if problems:
         raise StudyError(problems, here, shown=40)
@@ -353,6 +374,7 @@ def parse_study(text: str, source: str = "study.toml", base_dir: Union[str, os.P
 class _Checker:
     def __init__(self, source: str, problems: List[Problem]):
         self.source = source
+        self.files: Dict[str, str] = {}
         self.problems = problems
 
     def add(self, location: str, message: str) -> None:
@@ -438,14 +460,15 @@ class _Checker:
         study = Study(source=self.source, text=text, seed=seed, repeats=repeats, combine=combine,
                       samples=samples, seeds=seeds, base=base, axes=axes, angle_limit=angle_limit,
                       steady_state_window=window, name=data.get("name", ""),
-                      description=data.get("description", ""), fmu_path=fmu_path)
+                      description=data.get("description", ""), fmu_path=fmu_path,
+                      parameter_files=dict(self.files))
         self.every_run(study)
         return study
 
     def scenario(self, table: dict, base_dir: Path):
         from softarm.paths import plant_fmu
 
-        self.unknown("scenario.", table, tuple(SCALAR_KEYS) + TABLE_KEYS)
+        self.unknown("scenario.", table, tuple(SCALAR_KEYS) + TABLE_KEYS + tuple(FILE_KEYS))
         base: Dict[str, Any] = {}
         for key, (kind, default) in SCALAR_KEYS.items():
             value = table.get(key, default)
@@ -486,6 +509,8 @@ class _Checker:
                 self.add(f"scenario.{key}", f"must be a table, not {_show(value)}")
                 value = {}
             base[key] = dict(value)
+        for key, target in FILE_KEYS.items():
+            base[target] = {**self.parameter_file(table.get(key), base_dir, f"scenario.{key}"), **base[target]}
         if fmu_path is not None:
             self.plant_names(base["plant"].keys(), fmu_path, "scenario.plant.")
             self.plant_names(base["model"].keys(), fmu_path, "scenario.model.")
@@ -499,6 +524,26 @@ class _Checker:
                 chain = {k: chain.get(k, default) for k, (_, default) in CHAIN_KEYS.items()}
         base["rig_chain"] = chain
         return base, fmu_path
+
+    def parameter_file(self, value, base_dir: Path, location: str) -> Dict[str, Any]:
+        """FMU overrides from a parameter file (path relative to the study), or {}."""
+        if value is None:
+            return {}
+        if not isinstance(value, str) or not value:
+            self.add(location, f"must be a parameter file's path, not {_show(value)}")
+            return {}
+        from softarm.identification.params_file import load_parameter_file
+
+        path = Path(value)
+        path = (path if path.is_absolute() else base_dir / path).resolve()
+        try:
+            values = load_parameter_file(path)
+        except ProblemsError as exc:
+            for problem in exc.problems:
+                self.add(location, f"{problem.location}: {problem.message}")
+            return {}
+        self.files[location.rpartition(".")[2]] = str(path)
+        return values
 
     def plant_names(self, names, fmu_path, prefix) -> bool:
         params = _fmu_parameters(fmu_path)

@@ -55,6 +55,12 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--run", type=int, default=None, metavar="N",
                         help="re-run run N alone (from its row: same inputs and seed) and write its "
                              "full result folder (time series, plots) to DIR/run-N")
+    parser.add_argument("--plant-file", type=Path, default=None, metavar="PARAMS.toml",
+                        help="the plant's parameters from a parameter file (identify.py's identified.toml); "
+                             "replaces [scenario] plant_file, [scenario.plant] entries override it")
+    parser.add_argument("--model-file", type=Path, default=None, metavar="PARAMS.toml",
+                        help="the controller's model from a parameter file; replaces [scenario] model_file, "
+                             "[scenario.model] entries override it")
     parser.add_argument("--check", action="store_true",
                         help="only check the study file and print its run count")
     return parser
@@ -97,7 +103,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.workers is not None and args.workers < 1:
         return fail(PROG, f"--workers must be >= 1, not {args.workers}")
     try:
-        study = load_study(args.study)
+        study = load_study(args.study, files={"plant_file": args.plant_file, "model_file": args.model_file})
     except ProblemsError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

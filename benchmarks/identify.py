@@ -30,7 +30,8 @@ import sys
 import time
 
 
-def round_trip(noise: float, fix_n: bool = True, seed: int = 0, amplitude: float = None) -> dict:
+def round_trip(noise: float, fix_n: bool = True, seed: int = 0, amplitude: float = None,
+               duration: float = 60.0) -> dict:
     import numpy as np
 
     from softarm.control.open_loop import OpenLoopController
@@ -48,8 +49,11 @@ def round_trip(noise: float, fix_n: bool = True, seed: int = 0, amplitude: float
                                    beta=0.98 * 0.7, gamma=0.25 * 1.35, D=nominal.D * 1.3)
     logs = []
     for k, phases in enumerate((seed, seed + 7)):
-        ctl = OpenLoopController(nominal, dt=0.025, excitation=identification_excitation(seed=phases, **({} if amplitude is None else {'amplitude': amplitude})))
-        raw = fmu_log(fmu_overrides(truth), ctl, lambda t: (0.0, 0.0, 0.0), 60.0, noise_rad=noise,
+        options = {} if amplitude is None else {"amplitude": amplitude}
+        # 20 s of nested cycles, then the multisine for the rest of the log.
+        excitation = identification_excitation(seed=phases, multisine_duration=duration - 20.0, **options)
+        ctl = OpenLoopController(nominal, dt=0.025, excitation=excitation)
+        raw = fmu_log(fmu_overrides(truth), ctl, lambda t: (0.0, 0.0, 0.0), duration, noise_rad=noise,
                       seed=100 * seed + k + 1)
         logs.append(LogData(f"synthetic-{k}", "", "timeseries", raw["t"], raw["u"][:-1], raw["t"], raw["q"],
                             rows=len(raw)))
@@ -68,7 +72,7 @@ def round_trip(noise: float, fix_n: bool = True, seed: int = 0, amplitude: float
     rmse_true_model = controller_rmse(truth, fmu_overrides(truth))
     rmse_identified = controller_rmse(outcome["params"], fmu_overrides(truth))
     return {
-        "noise_rad": noise, "n_fixed": fix_n,
+        "noise_rad": noise, "n_fixed": fix_n, "log_duration_s": duration,
         "validation_rmse_rad": outcome["validation_rmse_rad"],
         "validation_rmse_over_noise": outcome["validation_rmse_rad"] / noise,
         "nominal_validation_rmse_rad": outcome["nominal_validation_rmse_rad"],
@@ -94,9 +98,12 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--amplitude", type=float, default=None, metavar="RAD",
                         help="peak angle of the excitation (default: identification_excitation's)")
+    parser.add_argument("--duration", type=float, default=60.0, metavar="S",
+                        help="length of each synthetic log (default 60 s, the issue's)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
-    runs = [round_trip(noise, fix_n=not args.free_n, seed=args.seed, amplitude=args.amplitude)
+    runs = [round_trip(noise, fix_n=not args.free_n, seed=args.seed, amplitude=args.amplitude,
+                       duration=args.duration)
             for noise in args.noise]
     if args.json:
         print(json.dumps({"round_trips": runs}, default=float))

@@ -188,7 +188,8 @@ def throughput(runs: int, duration: float, remote: bool, repeat: int) -> dict:
     from distributed import Client
 
     from softarm.experiments.study import parse_study
-    from softarm.experiments.sweep import local_cluster, run_study
+    from softarm.experiments.cluster import local_cluster
+    from softarm.experiments.sweep import run_study
 
     study = parse_study(THROUGHPUT_STUDY.format(runs=runs, duration=duration), source="throughput.toml")
     out = {"runs": runs, "duration_s": duration, "rounds": repeat}
@@ -216,7 +217,8 @@ def best(out: dict, key: str, value: float) -> None:
 def remote_throughput(study, reference) -> float:
     from distributed import Client
 
-    from softarm.experiments.sweep import run_study, worker_config_yaml
+    from softarm.experiments.cluster import worker_config_yaml
+    from softarm.experiments.sweep import run_study
 
     with tempfile.TemporaryDirectory() as folder:
         # The workers' Dask configuration, as docs/sweeps.md recommends.
@@ -252,7 +254,8 @@ def montecarlo(workers: int) -> dict:
     from distributed import Client
 
     from softarm.experiments.study import load_study
-    from softarm.experiments.sweep import local_cluster, run_study
+    from softarm.experiments.cluster import local_cluster
+    from softarm.experiments.sweep import run_study
 
     study = load_study(REPO / "examples" / "studies" / "figure5_montecarlo.toml")
     start = time.perf_counter()

@@ -1,6 +1,6 @@
 """How a study is handed to Dask: runs grouped into tasks (guided self-scheduling), pooled plants, cluster configuration."""
 
-from softarm.experiments import sweep
+from softarm.experiments import cluster, sweep
 from softarm.experiments.study import parse_study
 
 STUDY = """\
@@ -55,9 +55,9 @@ def test_the_documented_cluster_configuration_is_the_embedded_clusters():
 
     from softarm.paths import checkout_root
 
-    text = sweep.worker_config_yaml()
+    text = cluster.worker_config_yaml()
     with dask.config.set(yaml.safe_load(text)):
-        for key, value in sweep.CLUSTER_CONFIG.items():
+        for key, value in cluster.CLUSTER_CONFIG.items():
             got = dask.config.get(key)
             assert got == value, key
     # docs/sweeps.md shows the same file (a user's cluster gets what the embedded one has).

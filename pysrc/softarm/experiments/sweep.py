@@ -36,6 +36,7 @@ from typing import Any, Dict, Iterable, List, Optional, Tuple, Union
 
 import numpy as np
 
+from softarm.experiments.cluster import dashboard_link, local_client
 from softarm.experiments.results_table import ResultsFolder, StudyTable
 from softarm.experiments.study import RunSpec, Study, load_study, rig_config, scenario_of
 
@@ -367,7 +368,7 @@ def run_study(study: Union[Study, str, os.PathLike], client=None, out_dir=None, 
                 finished(execute(spec.to_dict(), shipment.sha, keep_timeseries))
         else:
             if client is None:
-                own_cluster, client = _local_client(workers)
+                own_cluster, client = local_client(workers)
                 executor = "local"
             else:
                 executor = str(getattr(client.scheduler, "address", "remote"))
@@ -377,11 +378,12 @@ def run_study(study: Union[Study, str, os.PathLike], client=None, out_dir=None, 
             client.register_plugin(shipment, name=shipment.name)
             clock["runs"] = time.perf_counter()
             if progress is not None and getattr(progress, "dashboard", None) is not None:
-                progress.dashboard(_dashboard_link(client))
+                progress.dashboard(dashboard_link(client))
             lost = _run_on_dask(client, shipment, pending, keep_timeseries, finished)
     finally:
         if own_cluster is not None:
-            _close_quietly(client, own_cluster)
+            client.close()
+            own_cluster.close()
     wall = time.perf_counter() - started
     running = time.perf_counter() - clock["runs"]
     table = StudyTable(study, [rows[r] for r in sorted(rows)], executor=executor, workers=n_workers,
@@ -468,93 +470,3 @@ def _run_on_dask(client, shipment: FmuShipment, pending: List[RunSpec], keep_tim
         client.cancel(futures)
         raise
     return lost
-
-
-CLUSTER_CONFIG = {
-    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 64 * 1024 * 1024,
-    "distributed.worker.profile.enabled": False,
-    "distributed.admin.tick.interval": "1s",
-    "distributed.admin.system-monitor.interval": "2s",
-    "distributed.worker.memory.monitor-interval": "1s",
-    "distributed.scheduler.work-stealing-interval": "1s",
-}
-"""Dask configuration of the embedded cluster (scheduler and workers; for
-remote workers: :func:`worker_config_yaml`, docs/sweeps.md).
-
-- ``MALLOC_TRIM_THRESHOLD_``: Dask's nanny sets 65536 (memory back to the OS
-  early); the loop allocates a tuple per recorded step, and with that setting a
-  run took about 16 % longer (5 s runs: 75 ms against 65 ms in one process,
-  measured twice). 64 MiB is glibc's own dynamic upper bound.
-- ``profile.enabled``: the worker's statistical profiler takes the GIL every
-  10 ms to walk the running task's stack; without it 2 workers went from 1.75x
-  to 1.85x one serial process (200 runs of 5 s). The dashboard's profile page
-  stays empty.
-- The intervals: Dask's housekeeping (the 20 ms event-loop tick, monitors,
-  work stealing) cost an idle 2-worker cluster 8 % of one core, taken from
-  the runs on a 2-core machine; at these intervals 2 % (psutil, 5 s idle)."""
-
-
-def worker_config_yaml() -> str:
-    """:data:`CLUSTER_CONFIG` as a Dask YAML file (``DASK_CONFIG``, ``~/.config/dask/``)."""
-    tree: dict = {}
-    for dotted, value in CLUSTER_CONFIG.items():
-        head, _, leaf = dotted.rpartition(".")
-        node = tree
-        for part in head.split("."):
-            node = node.setdefault(part, {})
-        node[leaf] = value
-    import yaml  # a dependency of dask
-
-    return yaml.safe_dump(tree, sort_keys=False, default_flow_style=False)
-
-
-def local_cluster(workers: Optional[int] = None):
-    """The embedded ``LocalCluster``: processes, one thread each, :data:`CLUSTER_CONFIG`.
-
-    Parameters
-    ----------
-    workers : int, optional
-        Worker processes (default: one per core).
-    """
-    import logging
-
-    import dask
-    from distributed import LocalCluster
-
-    n = workers or os.cpu_count() or 1
-    # A free port for the scheduler's HTTP server (the dashboard when bokeh
-    # is installed): the default 8787 may be taken by another cluster.
-    with dask.config.set(CLUSTER_CONFIG):
-        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
-
-
-def _local_client(workers: Optional[int]):
-    from distributed import Client
-
-    cluster = local_cluster(workers)
-    return cluster, Client(cluster)
-
-
-def _dashboard_link(client) -> Optional[str]:
-    try:
-        import bokeh  # noqa: F401
-    except ImportError:
-        return None
-    return client.dashboard_link
-
-
-def _close_quietly(client, cluster) -> None:
-    try:
-        client.close()
-    finally:
-        cluster.close()
-
-
-def connect(address: str, timeout: float = 10.0):
-    """A Client for ``tcp://HOST:PORT`` or a scheduler file."""
-    from distributed import Client
-
-    if os.path.isfile(address):
-        return Client(scheduler_file=address, timeout=timeout)
-    return Client(address, timeout=timeout)

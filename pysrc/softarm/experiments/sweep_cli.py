@@ -97,7 +97,8 @@ def _terminate(signum, frame):
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run ``sweep.py`` with ``argv``; return the exit code."""
     from softarm.experiments.study import load_study
-    from softarm.experiments.sweep import connect, rerun, run_study
+    from softarm.experiments.cluster import connect
+    from softarm.experiments.sweep import rerun, run_study
 
     args = build_parser().parse_args(argv)
     if args.workers is not None and args.workers < 1:

@@ -12,6 +12,7 @@ Writes ``identified.toml``, ``report.json`` and ``plots/`` into ``--out``
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
@@ -59,6 +60,13 @@ def build_parser():
                         help="frame-number column (default frame_number when present; '' for none)")
     parser.add_argument("--no-global", action="store_true", help="skip the global stage (local fit only)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the global stage (default 0)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="run the fit on an embedded Dask cluster of N worker processes (default: in "
+                            "this process); same result")
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run the fit on an existing Dask cluster: tcp://HOST:PORT or a scheduler file "
+                            "(as softarm-sweep --scheduler)")
     parser.add_argument("--ssv", action="store_true", help="also write identified.ssv (SSP 1.0)")
     parser.add_argument("--no-plots", action="store_true", help="skip the plots")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -134,9 +142,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         for problem in exc.problems:
             print(f"{PROG}: error: {problem}", file=sys.stderr)
         return EXIT_USAGE
+    if args.workers is not None and args.workers < 1:
+        return fail(PROG, f"--workers must be >= 1, not {args.workers}")
     try:
-        outcome = identify(logs, validation, start, free, fixed, normalisation, global_stage=not args.no_global,
-                           seed=args.seed)
+        with _cluster(args) as cluster:
+            outcome = identify(logs, validation, start, free, fixed, normalisation,
+                               global_stage=not args.no_global, seed=args.seed, cluster=cluster)
+    except (OSError, TimeoutError) as exc:
+        return fail(PROG, f"cannot reach the Dask scheduler {args.scheduler}: {exc}")
     except (ArithmeticError, ValueError, RuntimeError) as exc:
         return fail(PROG, f"the fit failed: {exc}", EXIT_RUN_FAILED)
     outcome["wall_time_s"] = time.perf_counter() - t_start
@@ -156,17 +169,43 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     return EXIT_OK
 
 
+@contextlib.contextmanager
+def _cluster(args):
+    """The ClusterMap of --workers / --scheduler (None: in this process); closed on exit."""
+    if args.workers is None and args.scheduler is None:
+        yield None
+        return
+    from softarm.experiments.cluster import ClusterMap, connect, local_client
+
+    own = None
+    if args.scheduler is not None:
+        client = connect(args.scheduler)
+    else:
+        own, client = local_client(args.workers)
+    try:
+        yield ClusterMap(client)
+    finally:
+        client.close()
+        if own is not None:
+            own.close()
+
+
 def _fmt(value) -> str:
     return "n/a" if value is None or not math.isfinite(value) else f"{value:.4g}"
 
 
-def identify(logs, validation, start, free, fixed, normalisation, global_stage=True, seed=0) -> dict:
-    """Fit, then simulate every log with the result; a dict of everything reported."""
+def identify(logs, validation, start, free, fixed, normalisation, global_stage=True, seed=0,
+             cluster=None) -> dict:
+    """Fit, then simulate every log with the result; a dict of everything reported.
+
+    ``cluster``: a :class:`~softarm.experiments.cluster.ClusterMap` the fit's
+    global stage and refinements run on (the same result as without).
+    """
     from softarm.identification.fit import FitProblem, fit, rmse_of
     from softarm.identification.report import warnings_of
 
     problem = FitProblem(logs, start, free, fixed, global_stage=global_stage)
-    result = fit(problem, global_stage=global_stage, seed=seed)
+    result = fit(problem, global_stage=global_stage, seed=seed, cluster=cluster)
     check = FitProblem(validation, start, [], result.values, global_stage=False) if validation else None
     runs = []
     for role, data in (("estimation", problem.data), ("validation", check.data if check else [])):

@@ -241,7 +241,7 @@ def _local(problem: "FitProblem", theta0, max_nfev: int):
 
 
 def fit(problem: "FitProblem", global_stage: bool = True, seed: int = 0, popsize: int = 8,
-        maxiter: int = 40, refine: int = 2, max_nfev: int = 100) -> FitResult:
+        maxiter: int = 40, refine: int = 2, max_nfev: int = 100, cluster=None) -> FitResult:
     """Estimate the free parameters of ``problem``.
 
     Parameters
@@ -257,6 +257,10 @@ def fit(problem: "FitProblem", global_stage: bool = True, seed: int = 0, popsize
         refined besides the start point.
     max_nfev : int
         Least-squares iterations per refinement.
+    cluster : softarm.experiments.cluster.ClusterMap, optional
+        Evaluate each generation of the global stage, and run the
+        refinements, on this Dask cluster. Same numbers as without it (each
+        candidate's error does not depend on where it is computed).
     """
     from scipy.optimize import differential_evolution
 
@@ -269,7 +273,8 @@ def fit(problem: "FitProblem", global_stage: bool = True, seed: int = 0, popsize
         de = differential_evolution(lambda th: float(np.sum(problem.residual(th, coarse=True) ** 2)),
                                     list(zip(problem.lower, problem.upper)), popsize=popsize,
                                     maxiter=maxiter, tol=1e-4, seed=seed, polish=False, init="sobol",
-                                    x0=theta_start, updating="deferred")
+                                    x0=theta_start, updating="deferred",
+                                    workers=cluster if cluster is not None else 1)
         order = np.argsort(de.population_energies)
         picked = []
         for i in order:
@@ -284,12 +289,17 @@ def fit(problem: "FitProblem", global_stage: bool = True, seed: int = 0, popsize
                        "best_rmse_coarse": math.sqrt(float(de.fun) / sum(len(d.log.meas_q) for d in problem.data)),
                        "wall_time_s": time.perf_counter() - t0})
     best = None
-    for label, th in starts:
-        t1 = time.perf_counter()
-        res = _local(problem, th, max_nfev)
+    if cluster is not None:
+        refined = cluster.submit_each(_Refine(problem, max_nfev), [th for _, th in starts])
+        # Evaluations made on the workers (by their copies of the problem).
+        remote = sum(n for _, _, n in refined) + sum(s.get("evaluations", 0) for s in stages)
+    else:
+        refined = [_Refine(problem, max_nfev)(th) for _, th in starts]
+        remote = 0
+    for (label, _), (res, wall, _) in zip(starts, refined):
         rm = rmse_of(res.fun)
         stages.append({"stage": "least_squares", "from": label, "rmse": rm, "iterations": int(res.nfev),
-                       "status": int(res.status), "wall_time_s": time.perf_counter() - t1})
+                       "status": int(res.status), "wall_time_s": wall})
         if best is None or rm < best[1]:
             best = (res, rm)
     res, rm = best
@@ -303,8 +313,21 @@ def fit(problem: "FitProblem", global_stage: bool = True, seed: int = 0, popsize
     return FitResult(values=values, free=list(problem.free), stderr=dict(zip(problem.free, se.tolist())),
                      covariance=cov, correlation=corr, rmse=rm, start_rmse=start_rmse,
                      converged=bool(res.status > 0), message=str(res.message), at_bound=at_bound,
-                     bounds=problem.bounds, evaluations=problem.evaluations,
+                     bounds=problem.bounds, evaluations=problem.evaluations + remote,
                      wall_time_s=time.perf_counter() - t0, stages=stages)
+
+
+class _Refine:
+    """One local refinement from a start point (a picklable callable: it may run on a Dask worker)."""
+
+    def __init__(self, problem: "FitProblem", max_nfev: int):
+        self.problem = problem
+        self.max_nfev = max_nfev
+
+    def __call__(self, theta):
+        t1, before = time.perf_counter(), self.problem.evaluations
+        res = _local(self.problem, theta, self.max_nfev)
+        return res, time.perf_counter() - t1, self.problem.evaluations - before
 
 
 def _covariance(problem: "FitProblem", p, r, J):

@@ -31,38 +31,32 @@ import time
 
 
 def round_trip(noise: float, fix_n: bool = True, seed: int = 0, amplitude: float = None,
-               duration: float = 60.0) -> dict:
+               duration: float = 60.0, tracking: bool = False) -> dict:
     import numpy as np
 
-    from softarm.control.open_loop import OpenLoopController
-    from softarm.excitation import identification_excitation
     from softarm.identification.cli import DEFAULT_FREE, identify
     from softarm.identification.evaluate import (controller_rmse, elastic_moment_error,
                                                  hysteretic_moment_error, sigma_distances, values_of)
-    from softarm.identification.logs import LogData
     from softarm.identification.normalisation import DEFAULT_NORMALISATION
-    from softarm.identification.synthetic import fmu_log, fmu_overrides
+    from softarm.identification.synthetic import excitation_log, fmu_overrides, tracking_log
     from softarm.model import nominal_parameters
 
     nominal = nominal_parameters()
     truth = nominal.with_overrides(k=tuple(1.3 * c for c in nominal.k), alpha=0.55, A=0.15 * 1.3,
                                    beta=0.98 * 0.7, gamma=0.25 * 1.35, D=nominal.D * 1.3)
-    logs = []
-    for k, phases in enumerate((seed, seed + 7)):
-        options = {} if amplitude is None else {"amplitude": amplitude}
-        # 20 s of nested cycles, then the multisine for the rest of the log.
-        excitation = identification_excitation(seed=phases, multisine_duration=duration - 20.0, **options)
-        ctl = OpenLoopController(nominal, dt=0.025, excitation=excitation)
-        raw = fmu_log(fmu_overrides(truth), ctl, lambda t: (0.0, 0.0, 0.0), duration, noise_rad=noise,
-                      seed=100 * seed + k + 1)
-        logs.append(LogData(f"synthetic-{k}", "", "timeseries", raw["t"], raw["u"][:-1], raw["t"], raw["q"],
-                            rows=len(raw)))
+    logs = [excitation_log(truth, nominal, duration, noise, phases=phases, seed=100 * seed + k + 1,
+                           name=f"synthetic-{k}", **({} if amplitude is None else {"amplitude": amplitude}))
+            for k, phases in enumerate((seed, seed + 7))]
+    estimation = [logs[0]]
+    if tracking:
+        # Closed loop: the controller on the nominal model tracking the sine (the task's region).
+        estimation.append(tracking_log(truth, nominal, duration, noise, seed=100 * seed + 3))
     fixed = {"A": DEFAULT_NORMALISATION.value}
     free = [n for n in DEFAULT_FREE if not (fix_n and n == "n")]
     if fix_n:
         fixed["n"] = truth.n
     t0 = time.perf_counter()
-    outcome = identify([logs[0]], [logs[1]], nominal, free, fixed, DEFAULT_NORMALISATION)
+    outcome = identify(estimation, [logs[1]], nominal, free, fixed, DEFAULT_NORMALISATION)
     wall = time.perf_counter() - t0
     result = outcome["result"]
     tv, nv = values_of(truth), values_of(nominal)
@@ -72,7 +66,7 @@ def round_trip(noise: float, fix_n: bool = True, seed: int = 0, amplitude: float
     rmse_true_model = controller_rmse(truth, fmu_overrides(truth))
     rmse_identified = controller_rmse(outcome["params"], fmu_overrides(truth))
     return {
-        "noise_rad": noise, "n_fixed": fix_n, "log_duration_s": duration,
+        "noise_rad": noise, "n_fixed": fix_n, "log_duration_s": duration, "tracking_log": tracking,
         "validation_rmse_rad": outcome["validation_rmse_rad"],
         "validation_rmse_over_noise": outcome["validation_rmse_rad"] / noise,
         "nominal_validation_rmse_rad": outcome["nominal_validation_rmse_rad"],
@@ -100,10 +94,13 @@ def main(argv=None) -> int:
                         help="peak angle of the excitation (default: identification_excitation's)")
     parser.add_argument("--duration", type=float, default=60.0, metavar="S",
                         help="length of each synthetic log (default 60 s, the issue's)")
+    parser.add_argument("--tracking-log", action="store_true",
+                        help="also estimate from a closed-loop log (the controller on the nominal model "
+                             "tracking the sine), as long as the excitation log")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     runs = [round_trip(noise, fix_n=not args.free_n, seed=args.seed, amplitude=args.amplitude,
-                       duration=args.duration)
+                       duration=args.duration, tracking=args.tracking_log)
             for noise in args.noise]
     if args.json:
         print(json.dumps({"round_trips": runs}, default=float))

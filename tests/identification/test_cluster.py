@@ -5,11 +5,8 @@ Real Dask: a LocalCluster of 2 worker processes started in the test.
 
 import pytest
 
-from softarm.control.open_loop import OpenLoopController
-from softarm.excitation import identification_excitation
 from softarm.identification.fit import FitProblem, fit
-from softarm.identification.logs import LogData
-from softarm.identification.synthetic import fmu_log, fmu_overrides
+from softarm.identification.synthetic import excitation_log
 
 pytestmark = pytest.mark.slow
 
@@ -34,10 +31,7 @@ def test_cluster_map_is_map(cluster):
 
 
 def test_the_fit_on_a_cluster_equals_the_fit_in_process(cluster, nominal, truth):
-    ctl = OpenLoopController(nominal, dt=0.025, excitation=identification_excitation(seed=3,
-                                                                                      multisine_duration=10.0))
-    raw = fmu_log(fmu_overrides(truth), ctl, lambda t: (0.0, 0.0, 0.0), 30.0, noise_rad=0.005, seed=2)
-    log = LogData("synthetic", "", "timeseries", raw["t"], raw["u"][:-1], raw["t"], raw["q"], rows=len(raw))
+    log = excitation_log(truth, nominal, 30.0, 0.005, phases=3, seed=2)
     free = ["k1", "k2", "D", "alpha", "beta"]
     fixed = {"A": 0.15, "n": truth.n}
 

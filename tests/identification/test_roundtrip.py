@@ -11,26 +11,18 @@ same figures and the controller comparison.
 import numpy as np
 import pytest
 
-from softarm.control.open_loop import OpenLoopController
-from softarm.excitation import identification_excitation
 from softarm.identification.cli import DEFAULT_FREE, identify
 from softarm.identification.evaluate import (elastic_moment_error, hysteretic_moment_error,
                                              sigma_distances, values_of)
-from softarm.identification.logs import LogData
 from softarm.identification.normalisation import DEFAULT_NORMALISATION
-from softarm.identification.synthetic import fmu_log, fmu_overrides
+from softarm.identification.synthetic import excitation_log
 
 pytestmark = pytest.mark.slow
 
 
 def _logs(nominal, truth, noise):
-    logs = []
-    for k, phases in enumerate((0, 7)):
-        ctl = OpenLoopController(nominal, dt=0.025, excitation=identification_excitation(seed=phases))
-        raw = fmu_log(fmu_overrides(truth), ctl, lambda t: (0.0, 0.0, 0.0), 60.0, noise_rad=noise, seed=k + 1)
-        logs.append(LogData(f"synthetic-{k}", "", "timeseries", raw["t"], raw["u"][:-1], raw["t"], raw["q"],
-                            rows=len(raw)))
-    return logs
+    return [excitation_log(truth, nominal, 60.0, noise, phases=phases, seed=k + 1, name=f"synthetic-{k}")
+            for k, phases in enumerate((0, 7))]
 
 
 def _identify(nominal, truth, noise):

@@ -12,7 +12,7 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["fmu_log", "fmu_overrides"]
+__all__ = ["excitation_log", "fmu_log", "fmu_overrides", "log_data", "tracking_log"]
 
 
 def fmu_overrides(params) -> dict:
@@ -74,3 +74,41 @@ def fmu_log(plant: Mapping[str, object], controller, reference, duration: float,
     out["u"] = rows["u"]
     out["z"] = rows["z"]
     return out
+
+
+def log_data(raw: np.ndarray, name: str = "synthetic"):
+    """A :func:`fmu_log` array as the identification's :class:`~softarm.identification.logs.LogData`."""
+    from softarm.identification.logs import LogData
+
+    return LogData(name, "", "timeseries", raw["t"], raw["u"][:-1], raw["t"], raw["q"], rows=len(raw))
+
+
+def excitation_log(truth, model, duration: float = 60.0, noise_rad: float = 0.0, phases: int = 0,
+                   seed: int = 0, name: str = "excitation", amplitude: float = 0.45):
+    """The default identification experiment on the FMU with ``truth``, logged at 40 Hz.
+
+    Open loop (``OpenLoopController`` on ``model``, 40 Hz):
+    :func:`~softarm.excitation.identification_excitation` with multisine
+    phases ``phases`` and peak ``amplitude`` [rad], its multisine lasting the
+    log's last ``duration - 20`` s.
+    ``truth`` and ``model`` are :class:`~softarm.model.PlantParameters`.
+    """
+    from softarm.control.open_loop import OpenLoopController
+    from softarm.excitation import identification_excitation
+
+    excitation = identification_excitation(amplitude=amplitude, seed=phases, multisine_duration=duration - 20.0)
+    controller = OpenLoopController(model, dt=0.025, excitation=excitation)
+    raw = fmu_log(fmu_overrides(truth), controller, lambda t: (0.0, 0.0, 0.0), duration,
+                  noise_rad=noise_rad, seed=seed)
+    return log_data(raw, name)
+
+
+def tracking_log(truth, model, duration: float = 60.0, noise_rad: float = 0.0, seed: int = 0,
+                 name: str = "tracking"):
+    """A closed-loop log: the observer-based controller on ``model`` tracking the paper's sine at 40 Hz."""
+    from softarm.control.observer_based import ObserverBasedController
+    from softarm.references import SineReference
+
+    raw = fmu_log(fmu_overrides(truth), ObserverBasedController(model, dt=0.025), SineReference(), duration,
+                  noise_rad=noise_rad, seed=seed)
+    return log_data(raw, name)

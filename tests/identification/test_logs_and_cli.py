@@ -70,3 +70,13 @@ def test_custom_columns_and_bad_flags(tmp_path, capsys):
     assert main([str(path), "--fix", "nope=1", "--time-column", "time_s", "--angle-column", "angle",
                  "--moment-column", "moment"]) == 2
     assert "--fix nope" in capsys.readouterr().err
+
+
+def test_bad_cluster_flags_exit_2_before_fitting(tmp_path, capsys):
+    path = _write(tmp_path / "log.csv", ["t", "q", "u"], _good_rows())
+    assert main([str(path), "--workers", "0", "--out", str(tmp_path / "out")]) == 2
+    assert "--workers must be >= 1" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(SystemExit) as info:  # argparse: the two are exclusive
+        main([str(path), "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"])
+    assert info.value.code == 2

@@ -11,10 +11,15 @@ Prints (``--json``: one JSON object):
   section 1, observer and controller sections 2-3, written here from
   ``softarm.model``), and the ratio loop / scipy;
 - ``floor``: the FMU alone, ``FmuPlant.apply`` + ``advance`` per step with
-  a constant moment (the doStep and the crossings into C), as simulated
-  seconds per wall second: no closed loop through this FMU can be faster;
+  a constant moment (the doStep and the three crossings into C a closed
+  loop needs through FMI: set u, doStep, get q/qd/z), as simulated seconds
+  per wall second: no closed loop through this FMU can be faster; and
+  ``one_crossing``, the doStep alone with its one crossing;
 - ``parts``: the observer-based controller's ``step`` and the sine's
   ``sample`` alone, per call [us] (with the floor, most of a loop step);
+- ``bare_loop``: the FMU, the controller and the reference stepped together
+  with nothing else (no recording, checks or metrics): the floor of any
+  closed loop of these Python objects through this FMU;
 - ``overhead``: one study run as a worker does it (``sweep.execute``: run_scenario,
   the cached plant reset instead of re-instantiated, the row) against the
   loop alone, in percent; and a cold run (FMU extracted and instantiated);
@@ -118,6 +123,36 @@ def floor(duration: float, repeat: int) -> dict:
                 advance()
             best = min(best, time.perf_counter() - start)
             plant.stop()
+    return {"sim_s_per_wall_s": duration / best, "step_us": best / steps * 1e6,
+            "one_crossing": one_crossing_floor(duration, repeat)}
+
+
+def one_crossing_floor(duration: float, repeat: int) -> dict:
+    """The issue's floor: the FMU's doStep and one crossing into C per step (no input set, no output read).
+
+    Not a loop anyone can run (through FMI a closed loop also sets ``u`` and
+    reads ``q, qd``: three crossings); it bounds what Python can reach here.
+    """
+    import ctypes
+
+    from softarm.paths import plant_fmu
+    from softarm.plants.fmu import FmuPlant, _raw
+
+    steps = int(round(duration * 1e3))
+    best = math.inf
+    with FmuPlant(plant_fmu(2)) as plant:
+        for _ in range(repeat):
+            plant.start()
+            fmu = plant._fmu
+            do_step = _raw(getattr(fmu, "_functions", {}).get("fmi2DoStep") or fmu.fmi2DoStep)
+            t_arg, h = ctypes.c_double(0.0), 1e-3
+            args = (ctypes.c_void_p(fmu.component), t_arg, ctypes.c_double(h), ctypes.c_int(1))
+            start = time.perf_counter()
+            for k in range(steps):
+                t_arg.value = k * h
+                do_step(*args)
+            best = min(best, time.perf_counter() - start)
+            plant.stop()
     return {"sim_s_per_wall_s": duration / best, "step_us": best / steps * 1e6}
 
 
@@ -145,6 +180,37 @@ def parts(repeat: int, steps: int = 20000) -> dict:
             sample(k * 1e-3)
         best_r = min(best_r, time.perf_counter() - start)
     return {"observer_step_us": best_c / steps * 1e6, "sine_sample_us": best_r / steps * 1e6}
+
+
+def bare_loop(duration: float, repeat: int) -> dict:
+    """The architecture's own floor: FMU (through FMI), controller and reference, nothing else.
+
+    Each 1 ms step calls the plant's ``apply_advance``, the observer-based
+    controller's ``step`` and the sine's ``sample``: no recording, no checks,
+    no metrics. A closed loop of Python controller objects stepped through
+    this FMU cannot be faster than this.
+    """
+    from softarm.control import make_controller
+    from softarm.model import nominal_parameters
+    from softarm.paths import plant_fmu
+    from softarm.plants.fmu import FmuPlant
+    from softarm.references import SineReference
+
+    steps = int(round(duration * 1e3))
+    best = math.inf
+    with FmuPlant(plant_fmu(2)) as plant:
+        for _ in range(repeat):
+            controller = make_controller("observer", nominal_parameters(), dt=1e-3)
+            reference = SineReference()
+            sample = plant.start()
+            step, ref, apply_advance = controller.step, reference.sample, plant.apply_advance
+            start = time.perf_counter()
+            for k in range(steps):
+                t = k * 1e-3
+                sample = apply_advance(step(t, (sample[1], sample[2]), ref(t)))
+            best = min(best, time.perf_counter() - start)
+            plant.stop()
+    return {"sim_s_per_wall_s": duration / best, "step_us": best / steps * 1e6}
 
 
 def overhead(duration: float, repeat: int) -> dict:
@@ -303,6 +369,9 @@ def main(argv=None) -> int:
                           "ratio_loop_over_scipy": loop["sim_s_per_wall_s"] / scipy["sim_s_per_wall_s"]}
         report["floor"] = floor(20.0, args.repeat)
         report["parts"] = parts(args.repeat)
+        report["bare_loop"] = bare_loop(20.0, args.repeat)
+        report["loop"]["fraction_of_bare_loop"] = (loop["sim_s_per_wall_s"]
+                                                   / report["bare_loop"]["sim_s_per_wall_s"])
         report["loop"]["fraction_of_floor"] = loop["sim_s_per_wall_s"] / report["floor"]["sim_s_per_wall_s"]
         report["overhead"] = overhead(20.0, max(1, args.repeat // 2))
     if args.only in (None, "throughput"):

@@ -15,6 +15,7 @@ import ctypes
 import math
 import os
 import shutil
+import struct
 import weakref
 from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Tuple, Union
@@ -33,6 +34,7 @@ _INTEGER_TYPES = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt3
 _TRUE = ("true", "1", "yes", "on")
 _FALSE = ("false", "0", "no", "off")
 _new_sample = tuple.__new__
+_THREE_DOUBLES = struct.Struct("=3d").unpack_from
 MAX_MESSAGES = 100
 
 TIP_LOAD_DIRECTIONS = ("lateral", "axial")
@@ -348,6 +350,9 @@ class FmuPlant:
             step_args = ((comp, t_arg, h_arg, ctypes.c_bool(True))
                          + tuple(ctypes.byref(f) for f in flags) + (ctypes.byref(ctypes.c_double()),))
             terminate_flag = flags[1]
+        # The three doubles read in one struct call: iterating the ctypes
+        # array builds them one by one (0.6 us a step against 0.15).
+        read_y = _THREE_DOUBLES
         inf = math.inf
         fail = self._fail
         new_sample = _new_sample
@@ -383,13 +388,15 @@ class FmuPlant:
             t = t0 + k * h
             if get_real(*get_args) > 1:
                 fail_at("reading the outputs failed (FMI status > 1)")
-            q, qd, z = y
+            q, qd, z = read_y(y)
             if not (-inf < q < inf and -inf < qd < inf) or z != z:
                 fail_at(f"non-finite output q = {q}, qd = {qd}, z = {z}")
             return new_sample(sample_type, (t, q, qd, z))
 
         def apply_advance(u: float) -> PlantSample:
-            # apply(u) then advance() in one call (the loop's common case).
+            # apply(u) then advance() in one call (the loop's common case),
+            # written out: a Python call less per step.
+            nonlocal k
             try:
                 u_value[0] = u
                 status = set_real(*set_args)
@@ -397,7 +404,23 @@ class FmuPlant:
                 fail_at(f"setting u = {u!r} failed: {exc}")
             if status > 1:
                 fail_at(f"setting u = {u!r} failed (FMI status {status})")
-            return advance()
+            t_arg.value = t0 + k * h
+            try:
+                status = do_step(*step_args)
+            except Exception as exc:
+                fail_at(f"doStep failed: {exc}")
+            if status > 1:
+                fail_at(f"doStep from t = {t0 + k * h:.6g} s failed (FMI status {status})")
+            if terminate_flag is not None and terminate_flag.value:
+                fail_at("the FMU requested termination")
+            k += 1
+            t = t0 + k * h
+            if get_real(*get_args) > 1:
+                fail_at("reading the outputs failed (FMI status > 1)")
+            q, qd, z = read_y(y)
+            if not (-inf < q < inf and -inf < qd < inf) or z != z:
+                fail_at(f"non-finite output q = {q}, qd = {qd}, z = {z}")
+            return new_sample(sample_type, (t, q, qd, z))
 
         self.apply, self.advance, self.apply_advance = apply, advance, apply_advance
         status = get_real(*get_args)

@@ -57,7 +57,7 @@ def _case_params():
         yield pytest.param(case, id=case[0], marks=marks)
 
 
-@pytest.mark.parametrize("case", _case_params())
+@pytest.mark.parametrize("case", list(_case_params()))
 @pytest.mark.parametrize("seed", [1, 2])
 def test_damaged_replies_end_in_a_clean_vented_fault_or_the_run_goes_on(case, seed):
     name, target, mode, rate, delay, backend, reply, ack_mode = case

@@ -84,7 +84,7 @@ def identify_on_emulator(out: Path, noise_rad: Optional[float] = None, config: P
         (the bending-angle noise the host sees), ``noise_rad``, ``wall_time_s``
         (identification), ``warnings``, ``parameters``.
     """
-    from softarm.emulator.rig import EmulatorConfig
+    from softarm.rig.config import EmulatorConfig
 
     noise_rad = EmulatorConfig().noise_rad if noise_rad is None else float(noise_rad)
     emulator = [f"--emulator-arg=--plant-file={plant_file}", f"--emulator-arg=--noise-rad={noise_rad}"]

@@ -23,7 +23,7 @@ def test_identification_from_the_emulators_logs(tmp_path):
     finally:
         sys.path.pop(0)
     r = run_emulator.identify_on_emulator(tmp_path, plots=False, quiet=True)
-    assert r["noise_rad"] == 0.005  # the emulator's default (softarm.emulator.rig.EmulatorConfig)
+    assert r["noise_rad"] == 0.005  # the emulator's default (softarm.rig.config.EmulatorConfig)
     assert r["validation_rmse_rad"] <= 1.2 * r["angle_noise_rad"], r
     # The nominal model misses the other arm by far more than the noise (a discriminating check).
     assert r["validation_rmse_rad"] < 0.5 * r["nominal_validation_rmse_rad"], r

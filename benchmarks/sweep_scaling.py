@@ -215,7 +215,7 @@ def bare_loop(duration: float, repeat: int) -> dict:
 
 def overhead(duration: float, repeat: int) -> dict:
     from softarm.experiments import sweep
-    from softarm.experiments.study import parse_study
+    from softarm.experiments.study_file import parse_study
     from softarm.experiments.runner import run_scenario
     from softarm.experiments.scenario import Scenario
 
@@ -253,7 +253,7 @@ def throughput(runs: int, duration: float, remote: bool, repeat: int) -> dict:
     """Runs/s of each executor, best of ``repeat`` rounds (serial, local 1, local 2 in turn)."""
     from distributed import Client
 
-    from softarm.experiments.study import parse_study
+    from softarm.experiments.study_file import parse_study
     from softarm.experiments.cluster import local_cluster
     from softarm.experiments.sweep import run_study
 
@@ -319,7 +319,7 @@ def remote_throughput(study, reference) -> float:
 def montecarlo(workers: int) -> dict:
     from distributed import Client
 
-    from softarm.experiments.study import load_study
+    from softarm.experiments.study_file import load_study
     from softarm.experiments.cluster import local_cluster
     from softarm.experiments.sweep import run_study
 

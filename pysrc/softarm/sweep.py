@@ -10,7 +10,8 @@ See :mod:`softarm.experiments.sweep` and docs/sweeps.md.
 """
 
 from softarm.experiments.results_table import StudyTable
-from softarm.experiments.study import Study, StudyError, load_study, parse_study
+from softarm.experiments.study import Study, StudyError
+from softarm.experiments.study_file import load_study, parse_study
 from softarm.experiments.sweep import rerun, run_study
 
 __all__ = ["Study", "StudyError", "StudyTable", "load_study", "parse_study", "rerun", "run_study"]

@@ -15,7 +15,7 @@ import time
 import pytest
 
 from support.sweeps import DaskProcesses, read_rows, subprocess_env, sweep_command, write_study
-from softarm.experiments.study import parse_study
+from softarm.experiments.study_file import parse_study
 from softarm.experiments.sweep import run_study
 
 pytestmark = pytest.mark.slow

@@ -1,7 +1,7 @@
 """How a study is handed to Dask: runs grouped into tasks (guided self-scheduling), pooled plants, cluster configuration."""
 
 from softarm.experiments import cluster, sweep
-from softarm.experiments.study import parse_study
+from softarm.experiments.study_file import parse_study
 
 STUDY = """\
 seed = 1

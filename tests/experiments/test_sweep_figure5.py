@@ -12,7 +12,7 @@ the last second below 1e-6 rad (2e-6 of the 0.5 rad step).
 import pytest
 
 from support import REPO_ROOT
-from softarm.experiments.study import load_study
+from softarm.experiments.study_file import load_study
 from softarm.experiments.sweep import run_study
 
 STUDY = REPO_ROOT / "examples" / "studies" / "figure5_mismatch.toml"

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from support.sweeps import read_rows, subprocess_env, sweep_command, write_study
-from softarm.experiments.study import parse_study
+from softarm.experiments.study_file import parse_study
 from softarm.experiments.sweep import rerun, run_study
 
 STUDY = """\

@@ -15,7 +15,8 @@ import pytest
 
 from support import REPO_ROOT
 from support.sweeps import subprocess_env
-from softarm.experiments.study import StudyError, load_study, parse_study, run_seed
+from softarm.experiments.study import StudyError, run_seed
+from softarm.experiments.study_file import load_study, parse_study
 from softarm.model import nominal_parameters
 
 MINIMAL = """\

@@ -132,7 +132,8 @@ D = 3.0e-5
 def test_a_study_takes_parameter_files_from_the_file_and_from_the_command_line(tmp_path):
     import json
 
-    from softarm.experiments.study import StudyError, load_study, parse_study
+    from softarm.experiments.study import StudyError
+    from softarm.experiments.study_file import load_study, parse_study
 
     write_parameter_file(tmp_path / "identified.toml", VALUES)
     (tmp_path / "study.toml").write_text(STUDY_WITH_FILES)

@@ -38,7 +38,8 @@ import numpy as np
 
 from softarm.experiments.cluster import dashboard_link, local_client
 from softarm.experiments.results_table import ResultsFolder, StudyTable
-from softarm.experiments.study import RunSpec, Study, load_study, rig_config, scenario_of
+from softarm.experiments.study import RunSpec, Study, rig_config, scenario_of
+from softarm.experiments.study_file import load_study
 
 from softarm.experiments.runner import run_scenario
 from softarm.experiments.study_rerun import rerun

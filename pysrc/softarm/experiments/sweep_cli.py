@@ -96,7 +96,7 @@ def _terminate(signum, frame):
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run ``sweep.py`` with ``argv``; return the exit code."""
-    from softarm.experiments.study import load_study
+    from softarm.experiments.study_file import load_study
     from softarm.experiments.cluster import connect
     from softarm.experiments.sweep import rerun, run_study
 

@@ -82,6 +82,20 @@ def test_the_folder_holds_table_copy_summary_plots_and_timeseries(folder):
     assert np.sqrt(np.mean(error ** 2)) == pytest.approx(float(rows[5]["rmse"]), rel=1e-12)
 
 
+def test_runs_parquet_holds_the_same_rows(folder):
+    # Written when pyarrow is installed (the test extra installs it).
+    pq = pytest.importorskip("pyarrow.parquet")
+    base, _ = folder
+    out = base / "out"
+    table = pq.read_table(out / "runs.parquet").to_pylist()
+    rows = json.loads((out / "runs.json").read_text())["rows"]
+    assert len(table) == len(rows) == 8
+    for written, row in zip(table, rows):
+        assert written["run"] == row["run"] and written["status"] == row["status"]
+        assert written["rmse"] == row["rmse"]  # bit for bit: both hold the run's float
+        assert written["gains.Kc"] == row["gains.Kc"]
+
+
 def test_one_run_is_re_run_alone_from_its_row(folder, tmp_path):
     base, _ = folder
     rows = read_rows(base / "out" / "runs.csv")

@@ -394,9 +394,7 @@ class FmuPlant:
             return new_sample(sample_type, (t, q, qd, z))
 
         def apply_advance(u: float) -> PlantSample:
-            # apply(u) then advance() in one call (the loop's common case),
-            # written out: a Python call less per step.
-            nonlocal k
+            # apply(u) then advance() in one call (the loop's common case).
             try:
                 u_value[0] = u
                 status = set_real(*set_args)
@@ -404,23 +402,7 @@ class FmuPlant:
                 fail_at(f"setting u = {u!r} failed: {exc}")
             if status > 1:
                 fail_at(f"setting u = {u!r} failed (FMI status {status})")
-            t_arg.value = t0 + k * h
-            try:
-                status = do_step(*step_args)
-            except Exception as exc:
-                fail_at(f"doStep failed: {exc}")
-            if status > 1:
-                fail_at(f"doStep from t = {t0 + k * h:.6g} s failed (FMI status {status})")
-            if terminate_flag is not None and terminate_flag.value:
-                fail_at("the FMU requested termination")
-            k += 1
-            t = t0 + k * h
-            if get_real(*get_args) > 1:
-                fail_at("reading the outputs failed (FMI status > 1)")
-            q, qd, z = read_y(y)
-            if not (-inf < q < inf and -inf < qd < inf) or z != z:
-                fail_at(f"non-finite output q = {q}, qd = {qd}, z = {z}")
-            return new_sample(sample_type, (t, q, qd, z))
+            return advance()
 
         self.apply, self.advance, self.apply_advance = apply, advance, apply_advance
         status = get_real(*get_args)

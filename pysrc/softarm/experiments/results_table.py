@@ -21,7 +21,6 @@ Output folder of a study (``out_dir``):
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import json
 import math
@@ -33,7 +32,7 @@ import numpy as np
 
 from softarm.errors import Problem
 from softarm.experiments.study import METRIC_NAMES, Study, StudyError
-from softarm.simulation.files import atomic_write, finite_or_none, write_csv, write_json
+from softarm.simulation.files import atomic_write, finite_or_none, sha256_of, write_csv, write_json
 
 __all__ = ["ResultsFolder", "StudyTable", "read_runs_csv", "row_columns", "summarize"]
 
@@ -125,7 +124,7 @@ class ResultsFolder:
         atomic_write(self.path / "study.toml", lambda f: f.write(study.text))
         # The parameter files' values are in the fingerprint; their paths and
         # hashes say where they came from (study.toml may not name them).
-        files = {key: {"path": path, "sha256": hashlib.sha256(Path(path).read_bytes()).hexdigest()}
+        files = {key: {"path": path, "sha256": sha256_of(path)}
                  for key, path in study.parameter_files.items()}
         write_json(meta, {"fingerprint": fingerprint, "source": study.source, "runs": len(study.runs()),
                           "columns": self.columns, "inputs": study.input_names, "parameter_files": files})

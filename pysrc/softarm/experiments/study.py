@@ -52,8 +52,8 @@ import numpy as np
 from softarm.errors import Problem, ProblemsError
 
 
-__all__ = ["CHAIN_KEYS", "Axis", "RunSpec", "Study", "StudyError", "chain_problems", "rig_config", "run_seed",
-           "scenario_of"]
+__all__ = ["CHAIN_KEYS", "Axis", "RunSpec", "Study", "StudyError", "chain_problems", "comm_step", "rig_config",
+           "run_seed", "scenario_of"]
 
 TOP_KEYS = ("name", "description", "seed", "repeats", "combine", "samples", "seeds", "angle_limit",
             "steady_state_window", "scenario", "vary")
@@ -337,6 +337,14 @@ def chain_problems(chain: Mapping[str, Any], settings: Mapping[str, Any]) -> Lis
             problems.append(f"dt = {dt:g} s (the control period) must be a whole multiple of the physics "
                             f"step comm_step = {physics:g} s")
     return problems
+
+
+def comm_step(settings: Mapping[str, Any]) -> float:
+    """The plant FMU's communication step of a run [s]: ``comm_step``, else the
+    control period ``dt``; with a rig chain the physics step, 1 ms by default."""
+    if settings.get("rig_chain") is not None:
+        return float(settings.get("comm_step") or 1e-3)
+    return float(settings.get("comm_step") or settings["dt"])
 
 
 def rig_config(chain: Mapping[str, Any], settings: Mapping[str, Any]):

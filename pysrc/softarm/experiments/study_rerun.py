@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from softarm.experiments.runner import run_scenario
-from softarm.experiments.study import Study, rig_config
+from softarm.experiments.study import Study, comm_step, rig_config
 
 __all__ = ["rerun"]
 
@@ -26,7 +26,7 @@ def rerun(study: Study, run: int, out_dir, plots: bool = True):
         def factory(scn):
             from softarm.model import PlantParameters
 
-            physics = FmuPlant(scn.fmu_path(), step_size=settings.get("comm_step") or 1e-3,
+            physics = FmuPlant(scn.fmu_path(), step_size=comm_step(settings),
                                parameters=scn.plant, tip_load_g=scn.tip_load_g,
                                tip_load_direction=scn.tip_load_direction)
             rig = RigChain(physics, rig_config(chain, settings), float(chain["noise_rad"]),

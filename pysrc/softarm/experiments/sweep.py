@@ -38,7 +38,7 @@ import numpy as np
 
 from softarm.experiments.cluster import dashboard_link, local_client
 from softarm.experiments.results_table import ResultsFolder, StudyTable
-from softarm.experiments.study import RunSpec, Study, rig_config, scenario_of
+from softarm.experiments.study import RunSpec, Study, comm_step, rig_config, scenario_of
 from softarm.experiments.study_file import load_study
 
 from softarm.experiments.runner import run_scenario
@@ -151,17 +151,10 @@ class _Borrowed:
         return getattr(self._plant, name)
 
     def close(self) -> None:
-        plant, self._plant = self.__dict__.get("_plant"), None
+        plant, self._plant = self._plant, None
         if plant is not None:
             plant.stop()
             _give_back(self._key, plant)
-
-
-def comm_step(settings: dict) -> float:
-    """The plant FMU's communication step of a run [s]."""
-    if settings.get("rig_chain") is not None:
-        return float(settings.get("comm_step") or 1e-3)
-    return float(settings.get("comm_step") or settings["dt"])
 
 
 def execute(payload: dict, fmu_sha: str, keep_timeseries: bool = False) -> dict:

@@ -107,7 +107,8 @@ def scipy_closed_loop(duration: float, repeat: int) -> dict:
     return {"sim_s_per_wall_s": duration / best, "rhs_evaluations": int(sol.nfev), "rmse": rmse}
 
 
-def floor(duration: float, repeat: int) -> dict:
+def fmu_timing(duration: float, repeat: int, timed) -> dict:
+    """Best of ``repeat``: ``timed(plant, first_sample, steps)`` returns the wall time of its 1 ms steps."""
     from softarm.paths import plant_fmu
     from softarm.plants.fmu import FmuPlant
 
@@ -115,16 +116,22 @@ def floor(duration: float, repeat: int) -> dict:
     best = math.inf
     with FmuPlant(plant_fmu(2)) as plant:
         for _ in range(repeat):
-            plant.start()
-            apply, advance = plant.apply, plant.advance
-            start = time.perf_counter()
-            for _ in range(steps):
-                apply(1e-4)
-                advance()
-            best = min(best, time.perf_counter() - start)
+            first = plant.start()
+            best = min(best, timed(plant, first, steps))
             plant.stop()
-    return {"sim_s_per_wall_s": duration / best, "step_us": best / steps * 1e6,
-            "one_crossing": one_crossing_floor(duration, repeat)}
+    return {"sim_s_per_wall_s": duration / best, "step_us": best / steps * 1e6}
+
+
+def floor(duration: float, repeat: int) -> dict:
+    def timed(plant, first, steps):
+        apply, advance = plant.apply, plant.advance
+        start = time.perf_counter()
+        for _ in range(steps):
+            apply(1e-4)
+            advance()
+        return time.perf_counter() - start
+
+    return {**fmu_timing(duration, repeat, timed), "one_crossing": one_crossing_floor(duration, repeat)}
 
 
 def one_crossing_floor(duration: float, repeat: int) -> dict:
@@ -135,25 +142,20 @@ def one_crossing_floor(duration: float, repeat: int) -> dict:
     """
     import ctypes
 
-    from softarm.paths import plant_fmu
-    from softarm.plants.fmu import FmuPlant, _raw
+    from softarm.plants.fmu import _raw
 
-    steps = int(round(duration * 1e3))
-    best = math.inf
-    with FmuPlant(plant_fmu(2)) as plant:
-        for _ in range(repeat):
-            plant.start()
-            fmu = plant._fmu
-            do_step = _raw(getattr(fmu, "_functions", {}).get("fmi2DoStep") or fmu.fmi2DoStep)
-            t_arg, h = ctypes.c_double(0.0), 1e-3
-            args = (ctypes.c_void_p(fmu.component), t_arg, ctypes.c_double(h), ctypes.c_int(1))
-            start = time.perf_counter()
-            for k in range(steps):
-                t_arg.value = k * h
-                do_step(*args)
-            best = min(best, time.perf_counter() - start)
-            plant.stop()
-    return {"sim_s_per_wall_s": duration / best, "step_us": best / steps * 1e6}
+    def timed(plant, first, steps):
+        fmu = plant._fmu
+        do_step = _raw(getattr(fmu, "_functions", {}).get("fmi2DoStep") or fmu.fmi2DoStep)
+        t_arg, h = ctypes.c_double(0.0), 1e-3
+        args = (ctypes.c_void_p(fmu.component), t_arg, ctypes.c_double(h), ctypes.c_int(1))
+        start = time.perf_counter()
+        for k in range(steps):
+            t_arg.value = k * h
+            do_step(*args)
+        return time.perf_counter() - start
+
+    return fmu_timing(duration, repeat, timed)
 
 
 def parts(repeat: int, steps: int = 20000) -> dict:
@@ -192,25 +194,18 @@ def bare_loop(duration: float, repeat: int) -> dict:
     """
     from softarm.control import make_controller
     from softarm.model import nominal_parameters
-    from softarm.paths import plant_fmu
-    from softarm.plants.fmu import FmuPlant
     from softarm.references import SineReference
 
-    steps = int(round(duration * 1e3))
-    best = math.inf
-    with FmuPlant(plant_fmu(2)) as plant:
-        for _ in range(repeat):
-            controller = make_controller("observer", nominal_parameters(), dt=1e-3)
-            reference = SineReference()
-            sample = plant.start()
-            step, ref, apply_advance = controller.step, reference.sample, plant.apply_advance
-            start = time.perf_counter()
-            for k in range(steps):
-                t = k * 1e-3
-                sample = apply_advance(step(t, (sample[1], sample[2]), ref(t)))
-            best = min(best, time.perf_counter() - start)
-            plant.stop()
-    return {"sim_s_per_wall_s": duration / best, "step_us": best / steps * 1e6}
+    def timed(plant, sample, steps):
+        controller = make_controller("observer", nominal_parameters(), dt=1e-3)
+        step, ref, apply_advance = controller.step, SineReference().sample, plant.apply_advance
+        start = time.perf_counter()
+        for k in range(steps):
+            t = k * 1e-3
+            sample = apply_advance(step(t, (sample[1], sample[2]), ref(t)))
+        return time.perf_counter() - start
+
+    return fmu_timing(duration, repeat, timed)
 
 
 def overhead(duration: float, repeat: int) -> dict:
